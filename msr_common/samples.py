@@ -1,0 +1,69 @@
+"""Plain records passed between the cores, one per control step.
+
+The nodes turn each of these into one ROS message and back; the in-process runner passes
+them directly. Arrays are float64; times are sim seconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Truth:
+    """World state at sim time ``t_s`` (published by the dynamics)."""
+
+    t_s: float
+    position_lvlh_m: Array
+    """(3,) chaser position relative to the target, target LVLH frame (eq. 29)."""
+    velocity_lvlh_mps: Array
+    """(3,) chaser velocity relative to the target, seen in the rotating LVLH frame."""
+    q_lvlh_body: Array
+    """(4,) chaser attitude: rotates body vectors into LVLH."""
+    rate_body_radps: Array
+    """(3,) chaser angular rate relative to inertial space, body frame."""
+    q_inertial_lvlh: Array
+    """(4,) target LVLH frame: rotates LVLH vectors into the Mars inertial frame."""
+    target_position_inertial_m: Array
+    """(3,) target position, Mars inertial frame."""
+    target_velocity_inertial_mps: Array
+    """(3,) target velocity, Mars inertial frame."""
+
+
+@dataclass(frozen=True)
+class NavSample:
+    """NAV solution published at ``t_s`` for measurements taken at ``measurement_t_s``."""
+
+    t_s: float
+    measurement_t_s: float
+    lidar_position_m: Array
+    """(3,) y_m of eq. (28): target relative to chaser, LVLH frame (so y = -y_m)."""
+    q_chaser: Array
+    """(4,) estimate Q_chs: rotates chaser-body vectors into inertial."""
+    q_target: Array
+    """(4,) estimate Q_tgt: rotates target-LVLH vectors into inertial."""
+    valid: bool = True
+
+
+@dataclass(frozen=True)
+class ThrusterCommand:
+    """Thruster management output for the control period starting at ``t_s``."""
+
+    t_s: float
+    open_rates: Array
+    """(8,) commanded open rates u_thr in [0, 1] (what the FDI uses)."""
+    on_times_s: Array
+    """(8,) pulse on-times the modulator delivers, s."""
+    delay_s: float
+    """Modulator delay tau(t_k) = tau0 + delta(t_k) of every pulse of this period, s."""
+    rise_times_s: Array
+    """(8,) pulse rise times, s."""
+    force_body_n: Array
+    """(3,) force the controller asked for, body frame, N."""
+    torque_body_nm: Array
+    """(3,) torque the controller asked for, body frame, N m."""

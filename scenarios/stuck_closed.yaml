@@ -1,0 +1,94 @@
+# Fault-free reference approach: the last 20 m along V-bar to capture, in Mars orbit.
+# Every value has its unit in its name; sources are given beside each value.
+name: stuck_closed
+description: Thruster 5 stuck closed at 600 s for 120 s.
+seed: 1
+time:
+  control_period_s: 0.1        # Ts of NAV, GNC and FDI (paper, section 3.2.1)
+  integration_step_s: 0.01     # RK4 step of the dynamics, 10 per control period (chosen)
+  duration_s: 1400.0           # capture is reached at about 1317 s (guidance profile below)
+mars:
+  gm_m3ps2: 4.282837e13        # JPL planetary constants (DE440), GM of Mars
+  equatorial_radius_m: 3396200.0   # IAU/JPL Mars equatorial radius
+  j2: 1.96045e-3               # Mars J2 (JPL gravity field, normalised to 3396.2 km)
+  atmosphere:
+    reference_density_kgpm3: 1.0e-13  # upper end of the 500 km exosphere density range (1e-15..1e-13 in MAVEN-era models): conservative
+    reference_altitude_m: 500000.0
+    scale_height_m: 30000.0    # exosphere scale height order of magnitude at 500 km (chosen)
+  solar_pressure_npm2: 1.96e-6 # 4.56e-6 N/m^2 at 1 AU scaled by 1/1.524^2 (Mars mean distance)
+  sun_direction_inertial: [1.0, 0.0, 0.0]   # fixed over a run (20 min of a 687-day year)
+perturbations:
+  j2: true
+  drag: true
+  srp: true
+orbit:
+  altitude_m: 500000.0         # circular target orbit, 500 km (reference-parameters note)
+  inclination_deg: 25.0        # chosen
+  raan_deg: 0.0
+  argument_of_latitude_deg: 0.0
+target:                        # orbiting sample container: passive sphere, 0.25 m diameter
+  mass_kg: 5.0
+  drag_area_m2: 0.0491         # pi * 0.125^2
+  drag_coefficient: 2.2        # free-molecular flow, standard value
+  srp_area_m2: 0.0491
+  reflectivity_coefficient: 1.2
+chaser:
+  mass_kg: 2000.0              # reference-parameters note
+  inertia_kgm2: [1500.0, 1800.0, 1800.0]   # body 2.5 x 2 x 2 m (reference-parameters note)
+  drag_area_m2: 10.0           # body face plus solar arrays (chosen)
+  drag_coefficient: 2.2
+  srp_area_m2: 10.0
+  reflectivity_coefficient: 1.3
+  initial:
+    position_lvlh_m: [-20.0, 0.0, 0.0]     # 20 m behind the target on V-bar
+    velocity_lvlh_mps: [0.02, 0.0, 0.0]    # closing at the far speed of the profile
+    attitude_error_deg: [0.0, 0.0, 0.0]
+    rate_body_radps: [0.0, 0.0, 0.0]
+thrusters:
+  # 8 thrusters at the corners of the 2.5 x 2 x 2 m body, canted 55 deg from the x axis:
+  # 1-4 on the +x (capture) face push -x, 5-8 on the -x face push +x. The 8 force/torque
+  # columns positively span R^6 (tests/dynamics/test_thrusters.py checks it with a linear program).
+  thrust_n: 22.0               # 22 N class bipropellant thruster (reference-parameters note)
+  positions_body_m:
+    - [1.25, 1.0, 1.0]
+    - [1.25, 1.0, -1.0]
+    - [1.25, -1.0, 1.0]
+    - [1.25, -1.0, -1.0]
+    - [-1.25, 1.0, 1.0]
+    - [-1.25, 1.0, -1.0]
+    - [-1.25, -1.0, 1.0]
+    - [-1.25, -1.0, -1.0]
+  directions_body:
+    - [-0.573576, 0.0, 0.819152]
+    - [-0.573576, -0.819152, 0.0]
+    - [-0.573576, 0.0, -0.819152]
+    - [-0.573576, 0.819152, 0.0]
+    - [0.573576, 0.0, -0.819152]
+    - [0.573576, 0.819152, 0.0]
+    - [0.573576, 0.0, 0.819152]
+    - [0.573576, -0.819152, 0.0]
+  min_on_time_s: 0.015         # minimum impulse bit, reference-parameters note (10-20 ms)
+  rise_time_s: 0.005           # chosen
+  rise_time_uncertainty_s: 0.002
+  delay:
+    nominal_s: 0.1             # tau0 = Ts (paper, section 3.2.1)
+    variation_bound_s: 0.03    # delta-bar, reference-parameters note (0.02-0.04 s)
+    correlation_time_s: 2.0    # chosen
+nav:
+  lidar_noise_m: 0.002         # uniform +-2 mm per axis (reference-parameters note)
+  quaternion_noise_deg: 0.02   # uniform +-0.02 deg per axis (reference-parameters note)
+  latency_s: 0.1               # one NAV sample (reference-parameters note)
+guidance:
+  capture_position_lvlh_m: [-1.0, 0.0, 0.0]  # capture 1 m behind the target (chosen)
+  closing_speed_far_mps: 0.02  # 2 cm/s at 20 m (reference-parameters note: 1-2 cm/s)
+  closing_speed_near_mps: 0.01 # 1 cm/s at capture
+control:
+  translation_bandwidth_radps: 0.05
+  translation_damping: 0.9
+  attitude_bandwidth_radps: 0.3
+  attitude_damping: 0.9
+fault:
+  thruster: 5
+  type: stuck_closed
+  onset_s: 600.0
+  duration_s: 120.0
