@@ -9,7 +9,7 @@ the reference values are written beside them in ``scenarios/*.yaml`` and in the 
 from __future__ import annotations
 
 import copy
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -32,7 +32,7 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
 
 
-class FaultType(str, Enum):
+class FaultType(StrEnum):
     """Thruster fault kinds of eq. (30)."""
 
     STUCK_OPEN = "stuck_open"
@@ -139,9 +139,7 @@ class Delay(_Strict):
     @model_validator(mode="after")
     def _positive_delay(self) -> Delay:
         if self.variation_bound_s >= self.nominal_s:
-            raise ValueError(
-                f"variation_bound_s={self.variation_bound_s} must be below nominal_s={self.nominal_s}"
-            )
+            raise ValueError(f"variation_bound_s={self.variation_bound_s} must be below nominal_s={self.nominal_s}")
         return self
 
 
@@ -221,7 +219,15 @@ class Fdi(_Strict):
 
     design: Literal["paper", "improved"] = "paper"
     eigenvalues: Annotated[list[float], Field(min_length=9, max_length=9)] = [
-        -0.50, -0.51, -0.52, -0.53, -0.54, -0.55, -0.56, -0.57, -0.58
+        -0.50,
+        -0.51,
+        -0.52,
+        -0.53,
+        -0.54,
+        -0.55,
+        -0.56,
+        -0.57,
+        -0.58,
     ]
     """Observer eigenvalues, rad/s (all near -0.5 in the paper), distinct and negative."""
     threshold_m: Pos = 0.01
@@ -270,9 +276,7 @@ class Scenario(_Strict):
         if abs(steps - round(steps)) > 1e-9:
             raise ValueError(f"nav.latency_s={self.nav.latency_s} must be a whole number of control periods ({ts} s)")
         if self.fault is not None and self.fault.onset_s >= self.time.duration_s:
-            raise ValueError(
-                f"fault.onset_s={self.fault.onset_s} is not before time.duration_s={self.time.duration_s}"
-            )
+            raise ValueError(f"fault.onset_s={self.fault.onset_s} is not before time.duration_s={self.time.duration_s}")
         return self
 
     @property
@@ -286,7 +290,7 @@ class Scenario(_Strict):
     @property
     def n_steps(self) -> int:
         """Number of control periods in the run."""
-        return int(round(self.time.duration_s / self.time.control_period_s))
+        return round(self.time.duration_s / self.time.control_period_s)
 
 
 def _describe(err: ValidationError) -> str:

@@ -1,0 +1,143 @@
+"""The node graph: every topic, its type, who publishes it and who subscribes.
+
+One table serves the nodes (to know how many subscribers to wait for before time starts),
+the recorder (what to record), the orchestrator (which node feeds which) and the README.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+DYNAMICS = "msr_dynamics"
+NAV = "msr_nav"
+GNC = "msr_gnc"
+FDI = "msr_fdi"
+RECORDER = "msr_recorder"
+
+CLOCK = "/clock"
+TRUTH_RELATIVE = "/msr/truth/relative"
+TRUTH_TARGET = "/msr/truth/target"
+FAULT_TRUTH = "/msr/fault/truth"
+DELIVERED = "/msr/thrusters/delivered"
+NAV_SOLUTION = "/msr/nav/solution"
+THRUSTER_COMMAND = "/msr/gnc/thruster_command"
+WRENCH_COMMAND = "/msr/gnc/wrench"
+FDI_STATUS = "/msr/fdi/status"
+READY = "/msr/ready"
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str
+    type: str
+    """ROS type name, ``pkg/msg/Type``."""
+    publisher: str
+    subscribers: tuple[str, ...]
+    """Nodes other than the recorder (which records every topic)."""
+    rate: str
+    description: str
+
+
+TOPICS: tuple[Topic, ...] = (
+    Topic(
+        CLOCK,
+        "rosgraph_msgs/msg/Clock",
+        DYNAMICS,
+        (NAV, GNC, FDI),
+        "10 Hz",
+        "sim time t_k, published before the step-k truth",
+    ),
+    Topic(
+        TRUTH_RELATIVE,
+        "nav_msgs/msg/Odometry",
+        DYNAMICS,
+        (NAV,),
+        "10 Hz",
+        "chaser relative to target: position and velocity in target LVLH, attitude body->LVLH, "
+        "body rate (inertial, body frame)",
+    ),
+    Topic(
+        TRUTH_TARGET,
+        "nav_msgs/msg/Odometry",
+        DYNAMICS,
+        (NAV,),
+        "10 Hz",
+        "target in Mars inertial: position, velocity, LVLH->inertial attitude",
+    ),
+    Topic(
+        FAULT_TRUTH,
+        "msr_interfaces/msg/FaultTruth",
+        DYNAMICS,
+        (),
+        "10 Hz",
+        "injected fault and whether it is active (evaluation only)",
+    ),
+    Topic(
+        DELIVERED,
+        "std_msgs/msg/Float64MultiArray",
+        DYNAMICS,
+        (),
+        "10 Hz",
+        "thrust fraction each thruster actually delivered over the last period, after faults",
+    ),
+    Topic(
+        NAV_SOLUTION,
+        "msr_interfaces/msg/NavSolution",
+        NAV,
+        (GNC, FDI),
+        "10 Hz",
+        "LIDAR position y_m and quaternion estimates, with latency",
+    ),
+    Topic(
+        THRUSTER_COMMAND,
+        "msr_interfaces/msg/ThrusterCommand",
+        GNC,
+        (DYNAMICS, FDI),
+        "10 Hz",
+        "commanded open rates, modulator on-times, delay and rise times",
+    ),
+    Topic(
+        WRENCH_COMMAND,
+        "geometry_msgs/msg/WrenchStamped",
+        GNC,
+        (),
+        "10 Hz",
+        "force and torque asked by the controller, body frame",
+    ),
+    Topic(
+        FDI_STATUS,
+        "msr_interfaces/msg/FdiStatus",
+        FDI,
+        (DYNAMICS,),
+        "10 Hz",
+        "residual, norm, threshold, detection, isolation, confirmation, validity",
+    ),
+)
+
+NODES_WITHOUT_FDI: tuple[str, ...] = (DYNAMICS, NAV, GNC, RECORDER)
+ALL_NODES: tuple[str, ...] = (DYNAMICS, NAV, GNC, FDI, RECORDER)
+
+
+def active_topics(nodes: tuple[str, ...] | list[str]) -> list[Topic]:
+    """Topics whose publisher runs in a graph made of ``nodes``."""
+    return [t for t in TOPICS if t.publisher in nodes]
+
+
+def expected_subscribers(topic: Topic, nodes: tuple[str, ...] | list[str]) -> int:
+    """Subscribers ``topic`` must have matched before time starts, recorder included."""
+    return sum(1 for s in topic.subscribers if s in nodes) + (1 if RECORDER in nodes else 0)
+
+
+def published_by(node: str, nodes: tuple[str, ...] | list[str]) -> list[Topic]:
+    return [t for t in active_topics(nodes) if t.publisher == node]
+
+
+def subscribed_by(node: str, nodes: tuple[str, ...] | list[str]) -> list[Topic]:
+    return [t for t in active_topics(nodes) if node in t.subscribers]
+
+
+def publisher_of(topic_name: str) -> str:
+    for t in TOPICS:
+        if t.name == topic_name:
+            return t.publisher
+    raise KeyError(f"unknown topic {topic_name!r}")

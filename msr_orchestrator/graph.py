@@ -1,0 +1,254 @@
+"""Start the node graph as separate processes, watch it, and stop it cleanly.
+
+Each node runs in its own process and session, with loopback-only DDS on a domain id of
+its own, and the run's parameter file. The run succeeds when the dynamics reaches the end
+of the scenario. It fails, naming the node, when any process exits early, when sim time
+stops advancing for ``stall_timeout_s`` (a stopped process is named), or when the graph
+does not start within ``startup_timeout_s``. Every way out stops all nodes, lets the
+recorder close the bag, and leaves no process behind.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from msr_common import topics
+from msr_common.flat_params import flatten
+from msr_common.scenario import Scenario, scenario_to_mapping
+from msr_orchestrator.domain import DomainLease
+from msr_ros.environment import ros_environment
+
+MODULES = {
+    topics.DYNAMICS: "msr_dynamics_node.node",
+    topics.NAV: "msr_gnc_node.nav_node",
+    topics.GNC: "msr_gnc_node.gnc_node",
+    topics.FDI: "msr_fdi_node.node",
+    topics.RECORDER: "msr_orchestrator.recorder",
+}
+STOP_GRACE_S = 3.0
+
+
+class RunFailureError(RuntimeError):
+    """The graph failed; ``node`` names the process, ``log_tail`` its last log lines."""
+
+    def __init__(self, node: str, reason: str, log_tail: str = "") -> None:
+        super().__init__(f"{node}: {reason}")
+        self.node = node
+        self.reason = reason
+        self.log_tail = log_tail
+
+
+class RunInterruptedError(RuntimeError):
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+        self.signum = signum
+
+
+@dataclass
+class Progress:
+    step: int
+    n_steps: int
+    wall_start: float
+    wall_now: float
+
+
+@dataclass
+class GraphRun:
+    """One run of the graph in ``run_dir`` (parameters, logs and the bag folder go there)."""
+
+    scenario: Scenario
+    run_dir: Path
+    nodes: tuple[str, ...] = topics.ALL_NODES
+    speed: float = 0.0
+    """0 for as fast as possible, else the sim-to-wall ratio to pace to."""
+    compression: str = "none"
+    startup_timeout_s: float = 60.0
+    stall_timeout_s: float = 10.0
+    extra_params: dict[str, dict[str, Any]] = field(default_factory=dict)
+    modules: dict[str, str] = field(default_factory=lambda: dict(MODULES))
+    """Python module run for each node (the benchmark swaps in the bare chain)."""
+    procs: dict[str, subprocess.Popen[bytes]] = field(default_factory=dict)
+
+    @property
+    def bag_dir(self) -> Path:
+        return self.run_dir / "bag"
+
+    @property
+    def params_file(self) -> Path:
+        return self.run_dir / "params.yaml"
+
+    @property
+    def progress_file(self) -> Path:
+        return self.run_dir / "progress.txt"
+
+    def log_file(self, node: str) -> Path:
+        return self.run_dir / "logs" / f"{node}.log"
+
+    def write_params(self) -> None:
+        """The run's ROS parameter file: the scenario for every node, plus per-node run settings."""
+        common = flatten(scenario_to_mapping(self.scenario))
+        common["run.nodes"] = list(self.nodes)
+        doc: dict[str, Any] = {"/**": {"ros__parameters": common}}
+        per_node: dict[str, dict[str, Any]] = {
+            topics.DYNAMICS: {"run.speed": float(self.speed), "run.progress_file": str(self.progress_file)},
+            topics.RECORDER: {"run.bag": str(self.bag_dir), "run.compression": self.compression},
+        }
+        for node in self.nodes:
+            params = {"use_sim_time": node != topics.DYNAMICS}
+            params.update(per_node.get(node, {}))
+            params.update(self.extra_params.get(node, {}))
+            doc[f"/{node}"] = {"ros__parameters": params}
+        self.params_file.write_text(yaml.safe_dump(doc, sort_keys=False))
+
+    def read_progress(self) -> Progress | None:
+        try:
+            parts = self.progress_file.read_text().split()
+            return Progress(int(parts[0]), int(parts[1]), float(parts[2]), float(parts[3]))
+        except (OSError, ValueError, IndexError):
+            return None
+
+    def log_tail(self, node: str, lines: int = 15) -> str:
+        try:
+            return "\n".join(self.log_file(node).read_text(errors="replace").splitlines()[-lines:])
+        except OSError:
+            return ""
+
+    def start(self, domain_id: int) -> None:
+        (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
+        self.write_params()
+        self.progress_file.unlink(missing_ok=True)
+        env = ros_environment(domain_id)
+        # The recorder first: it subscribes to everything; the dynamics last, it starts time.
+        order = [
+            topics.RECORDER,
+            *[n for n in self.nodes if n not in (topics.RECORDER, topics.DYNAMICS)],
+            topics.DYNAMICS,
+        ]
+        for node in order:
+            if node not in self.nodes:
+                continue
+            log = open(self.log_file(node), "wb")  # the child keeps its own descriptor
+            self.procs[node] = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    self.modules[node],
+                    "--ros-args",
+                    "-r",
+                    f"__node:={node}",
+                    "--params-file",
+                    str(self.params_file),
+                ],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                env=env,
+                start_new_session=True,
+            )
+            log.close()
+
+    def _stopped_processes(self) -> list[str]:
+        """Nodes whose process is stopped (state T, e.g. SIGSTOP)."""
+        out = []
+        for node, p in self.procs.items():
+            try:
+                state = Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+            except (OSError, IndexError):
+                continue
+            if state in ("T", "t"):
+                out.append(node)
+        return out
+
+    def watch(self, on_progress: Any = None) -> Progress:
+        """Block until the dynamics finishes; raise :class:`RunFailureError` otherwise."""
+        t0 = time.monotonic()
+        last_step, last_change = -1, time.monotonic()
+        while True:
+            for node, p in self.procs.items():
+                rc = p.poll()
+                if rc is None:
+                    continue
+                if node == topics.DYNAMICS and rc == 0:
+                    prog = self.read_progress()
+                    if prog is None or prog.step != prog.n_steps:
+                        raise RunFailureError(node, "exited before the end of the scenario", self.log_tail(node))
+                    return prog
+                why = f"exited with code {rc}" if rc >= 0 else f"killed by {signal.Signals(-rc).name}"
+                raise RunFailureError(node, why, self.log_tail(node))
+            prog = self.read_progress()
+            now = time.monotonic()
+            if prog is None:
+                if now - t0 > self.startup_timeout_s:
+                    raise RunFailureError(
+                        topics.DYNAMICS,
+                        f"the graph did not start within {self.startup_timeout_s:.0f} s "
+                        "(publishers and subscribers never all matched)",
+                        self.log_tail(topics.DYNAMICS),
+                    )
+            else:
+                if prog.step != last_step:
+                    last_step, last_change = prog.step, now
+                    if on_progress is not None:
+                        on_progress(prog)
+                elif now - last_change > self.stall_timeout_s:
+                    stopped = self._stopped_processes()
+                    node = stopped[0] if stopped else topics.DYNAMICS
+                    what = "is stopped" if stopped else "waits"
+                    raise RunFailureError(
+                        node,
+                        f"sim time stopped advancing at step {prog.step} for "
+                        f"{self.stall_timeout_s:.0f} s ({node} {what})",
+                        self.log_tail(node),
+                    )
+            time.sleep(0.05)
+
+    def stop(self) -> None:
+        """Stop every node: SIGINT (the recorder drains and closes the bag), then SIGKILL."""
+        for p in self.procs.values():
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGCONT)  # a stopped process cannot handle SIGINT
+                    os.killpg(p.pid, signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + STOP_GRACE_S
+        for p in self.procs.values():
+            try:
+                p.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+        for p in self.procs.values():
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                p.wait()
+
+    def run(self, on_progress: Any = None) -> Progress:
+        """Start, watch and stop; the domain id is leased for the run's duration."""
+        lease = DomainLease()
+        previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+        def _interrupt(signum: int, _frame: object) -> None:
+            raise RunInterruptedError(signum)
+
+        try:
+            for s in previous:
+                signal.signal(s, _interrupt)
+            self.start(lease.domain_id)
+            return self.watch(on_progress)
+        finally:
+            for s, h in previous.items():
+                signal.signal(s, h)
+            self.stop()
+            lease.release()

@@ -1,0 +1,132 @@
+"""``msr_recorder``: every topic of the graph, as serialized bytes, into one rosbag2 MCAP bag.
+
+Raw subscriptions hand over the CDR bytes as they arrive; nothing is decoded or re-encoded.
+The log time of a message is its header stamp (sim time) when its type has one, and the
+latest ``/clock`` otherwise, so a bag's times do not depend on delivery order. On SIGINT or
+SIGTERM the recorder drains what is still in flight, then closes the bag.
+"""
+
+from __future__ import annotations
+
+import struct
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from rclpy.qos import QoSProfile
+
+from msr_common import topics
+from msr_orchestrator.bag_writer import BagWriter
+from msr_ros import qos
+from msr_ros.msgdefs import schema_text, type_hash
+from msr_ros.runtime import MsrNode, main_for
+
+# Types whose CDR payload starts with a builtin_interfaces/Time (a Header or Clock's clock).
+_STAMPED_FIRST = {
+    "rosgraph_msgs/msg/Clock",
+    "nav_msgs/msg/Odometry",
+    "geometry_msgs/msg/WrenchStamped",
+    "msr_interfaces/msg/ThrusterCommand",
+    "msr_interfaces/msg/NavSolution",
+    "msr_interfaces/msg/FaultTruth",
+    "msr_interfaces/msg/FdiStatus",
+}
+_TIME = struct.Struct("<iI")
+DRAIN_QUIET_S = 0.3
+DRAIN_MAX_S = 5.0
+
+
+def _import_type(type_name: str) -> type:
+    pkg, _, name = type_name.split("/")
+    module = __import__(f"{pkg}.msg", fromlist=[name])
+    return getattr(module, name)
+
+
+def qos_entries(profile: QoSProfile) -> list[dict[str, object]]:
+    """The offered QoS of one publisher, as a rosbag2 v9 ``offered_qos_profiles`` list."""
+    import yaml
+
+    return yaml.safe_load(qos.qos_yaml(profile))
+
+
+class RecorderNode(MsrNode):
+    def __init__(self) -> None:
+        super().__init__(topics.RECORDER)
+        bag = Path(str(self._param("run.bag", "")))
+        if not str(bag):
+            raise SystemExit("msr_recorder: parameter run.bag (the bag folder) is required")
+        self.bag = BagWriter(bag, compression=str(self._param("run.compression", "none")))
+        self.clock_ns = 0
+        self.topics = topics.active_topics(self.graph_nodes)
+        self.subs = []
+        self.registered = False
+        self.failed: str | None = None
+        self.last_message = time.monotonic()
+        for t in self.topics:
+            self.subs.append(
+                self.create_subscription(
+                    _import_type(t.type), t.name, self._callback(t.name, t.type), qos.DATA, raw=True
+                )
+            )
+
+    def _callback(self, topic: str, type_name: str) -> Callable[[bytes], None]:
+        stamped = type_name in _STAMPED_FIRST
+        is_clock = topic == topics.CLOCK
+
+        def on_message(data: bytes) -> None:
+            self.last_message = time.monotonic()
+            if self.failed is not None or not self.registered:
+                return
+            if stamped:
+                sec, nsec = _TIME.unpack_from(data, 4)  # after the 4-byte CDR encapsulation header
+                t_ns = sec * 1_000_000_000 + nsec
+                if is_clock:
+                    self.clock_ns = t_ns
+            else:
+                t_ns = self.clock_ns
+            try:
+                self.bag.write(topic, data, t_ns)
+            except OSError as err:
+                self.failed = f"writing {self.bag.mcap_path}: {err.strerror or err}"
+                self.get_logger().error(f"recording stopped: {self.failed}")
+                self.finished = True
+
+        return on_message
+
+    def matched(self) -> bool:
+        return all(s.get_publisher_count() >= 1 for s in self.subs)
+
+    def poll(self) -> None:
+        if not self.registered and self.matched():
+            for t in self.topics:
+                infos = self.get_publishers_info_by_topic(t.name)
+                offered = qos_entries(infos[0].qos_profile) if infos else []
+                self.bag.add_topic(t.name, t.type, schema_text(t.type), offered, type_hash(t.type))
+            self.registered = True
+        if self.registered:
+            super().poll()
+
+    def drain(self, executor_turn: Callable[[float], None]) -> None:
+        """Keep receiving until nothing arrived for DRAIN_QUIET_S (at most DRAIN_MAX_S)."""
+        end = time.monotonic() + DRAIN_MAX_S
+        while time.monotonic() < end and time.monotonic() - self.last_message < DRAIN_QUIET_S:
+            executor_turn(0.05)
+
+    def close(self) -> None:
+        try:
+            self.bag.close()
+        except OSError as err:
+            self.get_logger().error(f"closing the bag: {err}")
+            raise SystemExit(1) from None
+        counts = self.bag.counts()
+        self.get_logger().info(f"bag closed: {sum(counts.values())} messages on {len(counts)} topics")
+        if self.failed is not None:
+            raise SystemExit(f"msr_recorder: {self.failed}")
+
+
+def main() -> None:
+    main_for(RecorderNode)
+
+
+if __name__ == "__main__":
+    main()

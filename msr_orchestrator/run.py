@@ -1,0 +1,195 @@
+"""``msr-run SCENARIO.yaml``: run the node graph on one scenario and record every topic.
+
+Exit codes: 0 success, 1 a run failure (the node is named), 2 an invalid scenario or
+argument, 130 and 143 when interrupted by SIGINT and SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from msr_common import topics
+from msr_common.scenario import ScenarioError, load_scenario, scenario_to_mapping
+from msr_orchestrator.bag_reader import BagError, topic_counts
+from msr_orchestrator.graph import GraphRun, Progress, RunFailureError, RunInterruptedError
+from msr_orchestrator.summary import run_result
+
+
+def parse_speed(text: str) -> float:
+    if text == "max":
+        return 0.0
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--speed {text!r}: expected 'max' or a positive number") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"--speed {text!r}: expected 'max' or a positive number")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="msr-run", description=__doc__.split("\n")[0])
+    p.add_argument("scenario", type=Path, help="scenario YAML file (see scenarios/)")
+    p.add_argument("--out", type=Path, help="run folder (default runs/<scenario>-<time>)")
+    p.add_argument(
+        "--speed",
+        type=parse_speed,
+        default=0.0,
+        metavar="max|FACTOR",
+        help="'max' (default): as fast as the graph allows; FACTOR: sim seconds per wall second",
+    )
+    p.add_argument("--seed", type=int, help="replaces the scenario's seed")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario field by its dotted path (repeatable)",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    p.add_argument("--without-fdi", action="store_true", help="run the graph without the FDI node")
+    p.add_argument("--compression", choices=("none", "zstd"), default="none", help="MCAP chunk compression")
+    p.add_argument(
+        "--stall-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="fail when sim time does not advance for S wall seconds (default 10)",
+    )
+    return p
+
+
+def _human(res: dict[str, Any]) -> str:
+    lines = [
+        f"msr-run: {res['scenario']} (seed {res['seed']}): {res['sim_s']:.1f} s of sim time in "
+        f"{res['wall_s']:.1f} s wall ({res['real_time_factor']:.0f}x real time while stepping)",
+    ]
+    f = res["fault"]
+    if f is None:
+        lines.append("fault: none")
+    else:
+        value = f" (value {f['value']})" if f["value"] is not None else ""
+        lines.append(
+            f"fault: thruster {f['thruster']} {f['type']}{value} from {f['onset_s']:.1f} s to {f['end_s']:.1f} s"
+        )
+    p, v = res["final_relative_position_m"], res["final_relative_velocity_mps"]
+    lines.append(
+        f"final relative position (LVLH): [{p[0]:+.4f}, {p[1]:+.4f}, {p[2]:+.4f}] m, "
+        f"{res['final_position_error_m']:.4f} m from the capture point"
+    )
+    lines.append(
+        f"final relative velocity (LVLH): [{v[0]:+.5f}, {v[1]:+.5f}, {v[2]:+.5f}] m/s; "
+        f"attitude error {res['final_attitude_error_deg']:.3f} deg"
+    )
+    if "fdi" in res:
+        d = res["fdi"]
+        if d["detected"]:
+            when = "" if d["detection_time_s"] is None else f" {d['detection_time_s']:.1f} s after the onset"
+            lines.append(
+                f"fdi: fault detected{when}; isolated thruster {d['isolated_thruster']}"
+                + ("" if d["isolation_time_s"] is None else f" {d['isolation_time_s']:.1f} s after the onset")
+                + ("" if d["correct"] is None else (" (correct)" if d["correct"] else " (WRONG)"))
+            )
+        else:
+            lines.append("fdi: no fault declared")
+        lines.append(
+            f"fdi: threshold J_T {d['threshold']:.4g} m; max fault-free |r| {d['max_fault_free_norm']:.4g} m; "
+            f"false alarm: {'yes' if d['false_alarm'] else 'no'}"
+        )
+    lines.append(f"bag: {res['bag']} ({res['messages']} messages on {res['topics']} topics)")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario, overrides=args.overrides, seed=args.seed)
+    except ScenarioError as err:
+        print(f"msr-run: invalid scenario: {err}", file=sys.stderr)
+        return 2
+    run_dir = args.out or Path("runs") / f"{scenario.name}-{datetime.now(UTC):%Y%m%d-%H%M%S}-seed{scenario.seed}"
+    if run_dir.exists() and any(run_dir.iterdir()):
+        print(f"msr-run: --out {run_dir}: folder exists and is not empty", file=sys.stderr)
+        return 2
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "scenario.yaml").write_text(yaml.safe_dump(scenario_to_mapping(scenario), sort_keys=False))
+    nodes = topics.NODES_WITHOUT_FDI if args.without_fdi else topics.ALL_NODES
+    graph = GraphRun(
+        scenario,
+        run_dir,
+        nodes=nodes,
+        speed=args.speed,
+        compression=args.compression,
+        stall_timeout_s=args.stall_timeout,
+    )
+    wall0 = time.monotonic()
+
+    def show(prog: Progress) -> None:
+        if not args.json and sys.stderr.isatty():
+            print(
+                f"\r  t = {prog.step * scenario.time.control_period_s:7.1f} s of {scenario.time.duration_s:.1f} s",
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    try:
+        prog = graph.run(on_progress=show)
+    except RunFailureError as err:
+        print(f"\nmsr-run: run failed: node {err.node} {err.reason}", file=sys.stderr)
+        if err.log_tail:
+            print(f"--- last log lines of {err.node} ---\n{err.log_tail}", file=sys.stderr)
+        print(f"msr-run: what was recorded is in {graph.bag_dir}", file=sys.stderr)
+        return 1
+    except RunInterruptedError as err:
+        print(f"\nmsr-run: {err}; nodes stopped, what was recorded is in {graph.bag_dir}", file=sys.stderr)
+        return 128 + err.signum
+    if not args.json and sys.stderr.isatty():
+        print(file=sys.stderr)
+    recorder = graph.procs[topics.RECORDER]
+    if recorder.returncode != 0:
+        print(
+            f"msr-run: run failed: node {topics.RECORDER} exited with code {recorder.returncode}\n"
+            f"{graph.log_tail(topics.RECORDER)}",
+            file=sys.stderr,
+        )
+        return 1
+    wall_s = time.monotonic() - wall0
+    sim_s = prog.step * scenario.time.control_period_s
+    stepping = max(prog.wall_now - prog.wall_start, 1e-9)
+    try:
+        counts = topic_counts(graph.bag_dir)
+        res: dict[str, Any] = {
+            "scenario": scenario.name,
+            "seed": scenario.seed,
+            "bag": str(graph.bag_dir),
+            **run_result(scenario, graph.bag_dir),
+            "wall_s": wall_s,
+            "sim_s": sim_s,
+            "real_time_factor": sim_s / stepping,
+            "messages": sum(counts.values()),
+            "topics": len(counts),
+        }
+    except (BagError, RuntimeError) as err:
+        print(f"msr-run: run failed: the bag cannot be read back: {err}", file=sys.stderr)
+        return 1
+    (run_dir / "result.json").write_text(json.dumps(res, indent=2) + "\n")
+    print(json.dumps(res) if args.json else _human(res))
+    return 0
+
+
+def cli() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    cli()
