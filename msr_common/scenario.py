@@ -303,6 +303,10 @@ def _describe(err: ValidationError) -> str:
             lines.append(f"{path}: missing (required field)")
         elif e["type"] == "extra_forbidden":
             lines.append(f"{path}: unknown field (given {given!r})")
+        elif e["type"] == "value_error":
+            # raised by a cross-field check, whose message names the fields and their values
+            where = "" if path == "(document)" else f"{path}: "
+            lines.append(f"{where}{msg.removeprefix('Value error, ')}")
         else:
             lines.append(f"{path}: {msg} (given {given!r})")
     return "; ".join(lines)
@@ -342,7 +346,8 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
         for i, part in enumerate(path[:-1]):
             if isinstance(node, dict) and isinstance(node.get(part), dict):
                 node = node[part]
-            elif isinstance(node, dict) and node.get(part) is None and part in node:
+            elif isinstance(node, dict) and node.get(part) is None:
+                # an absent or null section (fdi: defaults, fault: null): validation names a wrong one
                 node[part] = {}
                 node = node[part]
             else:

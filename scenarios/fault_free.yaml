@@ -8,7 +8,7 @@ time:
   integration_step_s: 0.01     # RK4 step of the dynamics, 10 per control period (chosen)
   duration_s: 1400.0           # capture is reached at about 1317 s (guidance profile below)
 mars:
-  gm_m3ps2: 4.282837e13        # JPL planetary constants (DE440), GM of Mars
+  gm_m3ps2: 4.282837e+13       # JPL planetary constants (DE440), GM of Mars
   equatorial_radius_m: 3396200.0   # IAU/JPL Mars equatorial radius
   j2: 1.96045e-3               # Mars J2 (JPL gravity field, normalised to 3396.2 km)
   atmosphere:

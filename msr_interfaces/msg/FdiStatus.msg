@@ -1,5 +1,6 @@
 # FDI status at one NAV sample (10 Hz, sim time).
-# header.stamp is the NAV sample's measurement instant.
+# header.stamp is the publication instant t_k of the NAV sample it answers (the FDI runs on
+# the measurement taken at t_k minus the NAV latency, with the open rates commanded then).
 std_msgs/Header header
 
 uint8 VALID=0

@@ -1,0 +1,44 @@
+"""Time Fdi.step on synthetic samples and print p50/p99 (not a test).
+
+Usage: ``python -m msr_fdi_node.benchmark [scenario.yaml] [n_steps]``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from msr_common.scenario import load_scenario
+from msr_fdi_node.fdi import Fdi
+from msr_fdi_node.synthetic import simulate_linear
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = sys.argv[1:] if argv is None else argv
+    path = Path(args[0]) if args else Path(__file__).resolve().parents[1] / "scenarios" / "stuck_open.yaml"
+    n = int(args[1]) if len(args) > 1 else 3000
+    sc = load_scenario(path)
+    for isolation in ("correlation", "direction"):
+        scn = sc.model_copy(update={"fdi": sc.fdi.model_copy(update={"isolation": isolation})})
+        fdi = Fdi(scn, threshold_m=0.02)
+        d = fdi.design
+        run = simulate_linear(
+            d.A_model[:6, :6], d.mass_kg, d.thruster_matrix, n, fault_thruster=3, fault_onset_s=n * 0.05
+        )
+        times = np.empty(n)
+        for k, (nav, cmd) in enumerate(zip(run.navs, run.commands, strict=True)):
+            t0 = time.perf_counter()
+            fdi.step(nav, cmd)
+            times[k] = time.perf_counter() - t0
+        us = times * 1e6
+        print(
+            f"Fdi.step [{scn.fdi.design}, {isolation}, {scn.fdi.combination}] over {n} steps: "
+            f"p50 {np.percentile(us, 50):.1f} us, p99 {np.percentile(us, 99):.1f} us, max {us.max():.1f} us"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,108 @@
+"""Decision test (32) and a reproducible choice of its threshold J_T from fault-free runs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+def fault_declared(residual: Array, threshold: float) -> bool:
+    """Decision (32): True when ‖r(k)‖₂ ≥ J_T."""
+    return bool(np.linalg.norm(residual) >= threshold)
+
+
+@dataclass(frozen=True)
+class ThresholdSelection:
+    """A threshold J_T and everything it was computed from.
+
+    Attributes
+    ----------
+    value : float
+        J_T, m.
+    method : str
+        ``"max"`` or ``"quantile"``.
+    margin : float
+        Multiplicative margin applied.
+    base : float
+        The statistic before the margin (largest max norm, or the quantile), m.
+    per_run : (n_runs,) ndarray
+        Largest fault-free ‖r‖ of each run, m.
+    quantile : float | None
+        The quantile level used (``"quantile"`` method).
+    n_samples : int
+        Residual norms the statistic was taken over.
+    """
+
+    value: float
+    method: str
+    margin: float
+    base: float
+    per_run: Array
+    quantile: float | None
+    n_samples: int
+
+    def text(self) -> str:
+        q = "" if self.quantile is None else f" q={self.quantile}"
+        return (
+            f"J_T = {self.value:.6g} m = {self.margin} x {self.base:.6g} m ({self.method}{q} over "
+            f"{len(self.per_run)} fault-free runs, {self.n_samples} samples; per-run max "
+            + ", ".join(f"{v:.4g}" for v in self.per_run)
+            + ")"
+        )
+
+
+def _runs(norms_per_run: list[Array]) -> list[Array]:
+    if len(norms_per_run) == 0:
+        raise ValueError("threshold selection needs at least one fault-free run")
+    runs = [np.asarray(r, dtype=float).ravel() for r in norms_per_run]
+    for k, r in enumerate(runs):
+        if r.size == 0:
+            raise ValueError(f"threshold selection: run {k} has no residual norms")
+        if not np.all(np.isfinite(r)):
+            raise ValueError(f"threshold selection: run {k} has non-finite residual norms")
+        if np.any(r < 0):
+            raise ValueError(f"threshold selection: run {k} has negative values; pass norms ‖r(k)‖₂")
+    return runs
+
+
+def threshold_from_max(norms_per_run: list[Array], margin: float = 1.5) -> ThresholdSelection:
+    """J_T = margin × the largest fault-free ‖r(k)‖₂ over all runs (seeds).
+
+    Parameters
+    ----------
+    norms_per_run : list of (n_k,) arrays
+        Fault-free residual norms, one array per run (seed), m; armed samples only.
+    margin : float
+        > 1; 1.5 by default (50 % above the worst fault-free value seen).
+    """
+    if not margin >= 1.0:
+        raise ValueError(f"threshold_from_max: margin must be >= 1, got {margin}")
+    runs = _runs(norms_per_run)
+    per_run = np.array([float(np.max(r)) for r in runs])
+    base = float(np.max(per_run))
+    return ThresholdSelection(margin * base, "max", float(margin), base, per_run, None, int(sum(r.size for r in runs)))
+
+
+def threshold_from_quantile(
+    norms_per_run: list[Array], quantile: float = 0.9999, margin: float = 2.0
+) -> ThresholdSelection:
+    """J_T = margin × the ``quantile`` of all fault-free ‖r(k)‖₂ pooled over runs.
+
+    Less sensitive to one outlying sample than :func:`threshold_from_max`, hence the larger
+    default margin. ``numpy.quantile`` with its default (linear) interpolation.
+    """
+    if not 0.0 < quantile <= 1.0:
+        raise ValueError(f"threshold_from_quantile: quantile must be in (0, 1], got {quantile}")
+    if not margin >= 1.0:
+        raise ValueError(f"threshold_from_quantile: margin must be >= 1, got {margin}")
+    runs = _runs(norms_per_run)
+    pooled = np.concatenate(runs)
+    base = float(np.quantile(pooled, quantile))
+    per_run = np.array([float(np.max(r)) for r in runs])
+    return ThresholdSelection(
+        margin * base, "quantile", float(margin), base, per_run, float(quantile), int(pooled.size)
+    )

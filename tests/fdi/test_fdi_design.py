@@ -1,0 +1,140 @@
+"""Design checks: Padé split, eigenstructure, Tustin images, norms against independent sweeps."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from msr_common.scenario import load_scenario
+from msr_fdi_node.design import improved_criterion, improved_design, paper_design, plain_design
+from msr_fdi_node.model import cw_model, pade_augmentation, scenario_mean_motion
+from msr_fdi_node.residual_generator import ResidualGenerator
+
+SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "stuck_open.yaml"
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario(SCENARIO)
+
+
+@pytest.fixture(scope="module")
+def designs(scenario):
+    return {"paper": paper_design(scenario), "improved": improved_design(scenario), "plain": plain_design(scenario)}
+
+
+def test_model_and_pade_split(scenario):
+    n = scenario_mean_motion(scenario)
+    assert n == pytest.approx(np.sqrt(4.282837e13 / (3396200.0 + 500000.0) ** 3), rel=1e-12)
+    A, B, C = cw_model(n, 2000.0)
+    assert A[3, 5] == pytest.approx(2 * n) and A[4, 1] == pytest.approx(-(n**2))
+    assert A[5, 2] == pytest.approx(3 * n**2) and A[5, 3] == pytest.approx(-2 * n)
+    am = pade_augmentation(A, B, C, 0.1)
+    assert np.array_equal(am.C @ am.Ed, np.zeros((3, 3)))  # Ĉ Ê_d = 0 exactly
+    # Ê_d = [-B (4/τ0); (2/τ0) I]
+    assert np.allclose(am.Ed[3:6], -np.eye(3) * 40.0 / 2000.0) and np.allclose(am.Ed[6:], 20.0 * np.eye(3))
+    # Â(τ) = Â0 + ΔÂ(τ): Ê_d δ* x_d reproduces the exact augmented matrix at τ = 0.13
+    tau = 0.13
+    delta_star = (tau - 0.1) / tau
+    exact = pade_augmentation(A, B, C, tau).A0
+    assert np.allclose(am.A0 + delta_star * am.Ed @ np.hstack([np.zeros((3, 6)), np.eye(3)]), exact, atol=1e-12)
+
+
+def test_tustin_images_of_eigenvalues(designs):
+    ts = 0.1
+    for kind, d in designs.items():
+        rep = d.report
+        assert np.max(np.abs(rep.achieved - rep.assigned)) < 1e-7, kind
+        lam_d = np.sort(np.linalg.eigvals(d.disc[0]).real)
+        if kind == "paper":
+            # nine eigenvalues within 0.08 rad/s with three outputs: eigenvalue condition numbers
+            # ~2e8, so numerically computed "achieved" eigenvalues carry ~1e-8 errors; compare with
+            # the Tustin images of the assigned ones instead.
+            ref = rep.assigned
+        else:
+            ref = np.sort(np.linalg.eigvals(d.A_obs).real)
+        image = np.sort((1 + ref * ts / 2) / (1 - ref * ts / 2))
+        assert np.max(np.abs(lam_d - image)) < 1e-9, kind
+
+
+def test_wanted_eigenvector_distances_independent(scenario, designs):
+    n = scenario_mean_motion(scenario)
+    m, tau0 = scenario.chaser.mass_kg, 0.1
+    A0 = np.zeros((9, 9))  # eq. (10) written out by hand
+    A0[0, 3] = A0[1, 4] = A0[2, 5] = 1.0
+    A0[3, 5], A0[4, 1], A0[5, 2], A0[5, 3] = 2 * n, -(n**2), 3 * n**2, -2 * n
+    A0[3, 6] = A0[4, 7] = A0[5, 8] = 4.0 / tau0 / m
+    A0[6, 6] = A0[7, 7] = A0[8, 8] = -2.0 / tau0
+    Ch = np.eye(9)[:3]
+    for i, lam in enumerate(scenario.fdi.eigenvalues[:3]):
+        K = Ch @ np.linalg.inv(A0 - lam * np.eye(9))  # = -Ĉ (λI - Â0)⁻¹, eq. (23)
+        e = np.eye(9)[i]
+        coef = np.linalg.lstsq(K.T, e, rcond=None)[0]
+        dist = np.linalg.norm(e - K.T @ coef)
+        assert dist == pytest.approx(designs["paper"].report.wanted_distances[i], abs=1e-9)
+        assert 0.88 < dist < 0.90
+
+
+def _sweep(Ac, E, H, w):
+    return np.array(
+        [np.linalg.svd(H @ np.linalg.inv(1j * x * np.eye(len(Ac)) - Ac) @ E, compute_uv=False)[0] for x in w]
+    )
+
+
+def test_hinf_norms_against_sweep(designs):
+    w = np.concatenate([[0.0], np.logspace(-4, 3, 4000)])
+    for kind in ("paper", "improved"):
+        d = designs[kind]
+        H = d.W @ d.C_model
+        grf = _sweep(d.A_obs, d.Ef, H, w)
+        grd = _sweep(d.A_obs, d.Ed, H, w)
+        assert d.report.grf_hinf[0] == pytest.approx(grf.max(), rel=1e-4)
+        assert d.report.grd_hinf[0] == pytest.approx(grd.max(), rel=1e-4)
+        assert d.report.grf_hinf[0] >= grf.max() * (1 - 1e-12)
+        assert d.report.grd_hinf[0] >= grd.max() * (1 - 1e-12)
+        # Tustin maps jω onto the unit circle: discrete and continuous H∞ norms coincide
+        assert d.report.grd_hinf_discrete[0] == pytest.approx(d.report.grd_hinf[0], rel=1e-6)
+        assert d.report.grf_hinf_discrete[0] == pytest.approx(d.report.grf_hinf[0], rel=1e-6)
+        # G_rd = G_rf φ: no decoupling, zero at DC
+        assert d.report.grd_hinf[0] > 1e-4 and d.report.grd_dc < 1e-12
+        wi = 0.37
+        Gf = H @ np.linalg.inv(1j * wi * np.eye(9) - d.A_obs) @ d.Ef
+        Gd = H @ np.linalg.inv(1j * wi * np.eye(9) - d.A_obs) @ d.Ed
+        phi = -(4 / 0.1) * 1j * wi / (1j * wi + 20.0)
+        assert np.allclose(Gd, Gf * phi, rtol=1e-6, atol=1e-12)
+
+
+def test_steady_residual_matches_dc_gain(scenario, designs):
+    d = designs["paper"]
+    A, B, C = cw_model(scenario_mean_motion(scenario), scenario.chaser.mass_kg)
+    f = np.array([1.0, -0.5, 0.3])  # N, constant fault force, u = 0
+    ts = 0.1
+    Phi = expm(np.block([[A, np.eye(6)], [np.zeros((6, 12))]]) * ts)
+    x = np.zeros(6)
+    gen = ResidualGenerator(*d.disc)
+    for _ in range(900):
+        r = gen.step(np.zeros(3), C @ x).copy()
+        x = Phi[:6, :6] @ x + Phi[:6, 6:] @ (B @ f)
+    H = d.W @ d.C_model
+    dc = H @ np.linalg.solve(-d.A_obs, d.Ef) @ f
+    assert np.linalg.norm(r) > 1e-2
+    assert np.allclose(r, dc, rtol=2e-3, atol=1e-6)
+
+
+def test_improved_beats_paper_on_its_criterion(scenario, designs):
+    j_paper, noise_paper, _ = improved_criterion(scenario, np.array(scenario.fdi.eigenvalues))
+    j_imp, noise_imp, cond = improved_criterion(scenario, designs["improved"].report.assigned)
+    assert j_imp > 1.05 * j_paper
+    assert noise_imp <= noise_paper * (1 + 1e-9) and cond <= 1e10
+    lam = designs["improved"].report.assigned
+    assert np.all(lam >= -8.0 - 1e-12) and np.all(lam <= -0.2 + 1e-12) and len(np.unique(lam)) == 9
+    assert designs["improved"].report.fault_to_delay_band == pytest.approx(j_imp, rel=5e-3)
+
+
+def test_report_text_mentions_non_decoupling(designs):
+    text = designs["paper"].report.text()
+    assert "NOT reached" in text and "||G_rd||inf" in text
+    assert "n/a" in designs["plain"].report.text()

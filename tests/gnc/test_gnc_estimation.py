@@ -1,0 +1,95 @@
+"""Estimators: convergence on a CW truth with LIDAR noise and on a rotating body, with latency."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from msr_common import rotations
+from msr_gnc_node.cw_model import cw_discrete
+from msr_gnc_node.estimation import AttitudeEstimator, TranslationEstimator
+
+N = 8.509e-4
+TS = 0.1
+H_LIDAR = 0.002
+
+
+@pytest.mark.parametrize("latency", [0, 1, 3])
+def test_translation_estimator_converges_on_a_cw_truth(latency: int) -> None:
+    rng = np.random.default_rng(1)
+    phi, gamma = cw_discrete(N, TS)
+    est = TranslationEstimator(N, TS, H_LIDAR, bandwidth_radps=0.4)
+    x = np.array([-20.0, 0.3, -0.2, 0.02, 0.001, -0.002])
+    n_steps = 3000
+    truth, accels = [], []
+    for k in range(n_steps):
+        truth.append(x.copy())
+        a = 2e-4 * np.array([np.sin(0.01 * k), np.cos(0.013 * k), 0.5])
+        accels.append(a)
+        x = phi @ x + gamma @ a
+    est.initialize(0, truth[0][:3] + rng.uniform(-H_LIDAR, H_LIDAR, 3), np.zeros(3))  # 2 cm/s velocity error
+    err = []
+    for k in range(n_steps):
+        if k > 0:
+            est.record_input(k - 1, accels[k - 1])
+        km = k - latency
+        if km >= 0:
+            est.update(km, truth[km][:3] + rng.uniform(-H_LIDAR, H_LIDAR, 3))
+        p, v = est.predict_to(k)
+        err.append(np.concatenate([p, v]) - truth[k])
+    err = np.array(err)
+    late = err[600:]  # after 60 s (bandwidth 0.4 rad/s: several time constants)
+    assert np.abs(late[:, :3]).max() < 1.5 * H_LIDAR
+    assert np.sqrt(np.mean(late[:, :3] ** 2)) < 0.3 * H_LIDAR  # filtered below the raw noise (1.15 mm rms)
+    assert np.sqrt(np.mean(late[:, 3:] ** 2)) < 5e-4
+    assert np.abs(late.mean(axis=0)).max() < 1e-4  # unbiased, whatever the latency
+    assert np.abs(err[0, 3:]).max() > 0.01 and np.abs(late[:, 3]).max() < 2e-3
+
+
+@pytest.mark.parametrize("latency", [0, 2])
+def test_attitude_estimator_tracks_a_manoeuvring_body(latency: int) -> None:
+    rng = np.random.default_rng(2)
+    h = np.deg2rad(0.02)
+    est = AttitudeEstimator(TS, angle_noise_rad=np.sqrt(2 * h**2 / 3), bandwidth_radps=1.5)
+    q = rotations.from_rotation_vector(np.array([0.01, -0.02, 0.005]))
+    w = np.array([1e-3, -5e-4, 2e-4])
+    truth, alphas = [], []
+    for k in range(1500):
+        truth.append((q.copy(), w.copy()))
+        alpha = 1e-5 * np.array([np.sin(0.05 * k), 0.0, np.cos(0.03 * k)])
+        alphas.append(alpha)
+        q = rotations.multiply(q, rotations.from_rotation_vector(w * TS + 0.5 * alpha * TS**2))
+        w = w + alpha * TS
+
+    def noisy(qt: np.ndarray) -> np.ndarray:
+        e1 = rotations.from_rotation_vector(rng.uniform(-h, h, 3))
+        e2 = rotations.from_rotation_vector(rng.uniform(-h, h, 3))
+        return rotations.multiply(rotations.multiply(rotations.conjugate(e2), qt), e1)
+
+    est.initialize(0, noisy(truth[0][0]), np.zeros(3))
+    att_err, rate_err = [], []
+    for k in range(1500):
+        if k > 0:
+            est.record_input(k - 1, alphas[k - 1])
+        if k - latency >= 0:
+            est.update(k - latency, noisy(truth[k - latency][0]))
+        qe, we = est.predict_to(k)
+        att_err.append(rotations.angle_between(qe, truth[k][0]))
+        rate_err.append(we - truth[k][1])
+    att_err, rate_err = np.array(att_err[200:]), np.array(rate_err[200:])
+    raw_rms = np.sqrt(3.0) * np.sqrt(2 * h**2 / 3)  # 3-axis rms of the measured relative attitude
+    assert np.sqrt(np.mean(att_err**2)) < 0.6 * raw_rms
+    assert att_err.max() < np.deg2rad(0.04)
+    assert np.sqrt(np.mean(rate_err**2)) < 2e-4
+    assert np.abs(rate_err.mean(axis=0)).max() < 3e-5
+
+
+def test_estimators_refuse_misuse() -> None:
+    est = TranslationEstimator(N, TS, H_LIDAR, 0.4)
+    with pytest.raises(RuntimeError, match="before initialize"):
+        est.update(0, np.zeros(3))
+    est.initialize(5, np.zeros(3), np.zeros(3))
+    with pytest.raises(ValueError, match="older"):
+        est.update(4, np.zeros(3))
+    with pytest.raises(ValueError, match="bandwidth"):
+        AttitudeEstimator(TS, 1e-4, 0.0)

@@ -1,0 +1,85 @@
+"""Helpers to run ``msr-run`` as a user would, in a subprocess, and inspect what it left."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIOS = ROOT / "scenarios"
+MODULE_MARKERS = ("msr_dynamics_node.node", "msr_gnc_node.", "msr_fdi_node.node", "msr_orchestrator.recorder")
+
+
+@dataclass
+class Finished:
+    returncode: int
+    stdout: str
+    stderr: str
+    run_dir: Path
+
+    @property
+    def json(self) -> dict:
+        return json.loads(self.stdout)
+
+
+def msr_run_command(scenario: str, run_dir: Path, *args: str) -> list[str]:
+    return [sys.executable, "-m", "msr_orchestrator.run", str(SCENARIOS / scenario), "--out", str(run_dir), *args]
+
+
+def run_msr(scenario: str, run_dir: Path, *args: str, timeout: float = 300) -> Finished:
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    p = subprocess.run(msr_run_command(scenario, run_dir, *args), capture_output=True, text=True, timeout=timeout,
+                       env=env)
+    return Finished(p.returncode, p.stdout, p.stderr, run_dir)
+
+
+def project_processes(run_dir: Path) -> list[int]:
+    """Pids of node processes started for ``run_dir`` (their command line names its params file)."""
+    marker = str(run_dir / "params.yaml")
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            cmd = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if marker in cmd and any(m in cmd for m in MODULE_MARKERS):
+            pids.append(int(entry.name))
+    return pids
+
+
+def node_pid(run_dir: Path, module: str) -> int | None:
+    marker = str(run_dir / "params.yaml")
+    for pid in project_processes(run_dir):
+        try:
+            cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        if module in cmd and marker in cmd:
+            return pid
+    return None
+
+
+def wait_for_step(run_dir: Path, step: int, timeout: float = 60) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        try:
+            if int((run_dir / "progress.txt").read_text().split()[0]) >= step:
+                return
+        except (OSError, ValueError, IndexError):
+            pass
+        time.sleep(0.05)
+    raise AssertionError(f"sim time did not reach step {step} within {timeout} s")
+
+
+@pytest.fixture
+def graph_env() -> dict[str, str]:
+    return dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
