@@ -34,6 +34,7 @@ def status_to_msg(status: StatusRecord, t_ns: int) -> FdiStatus:
     m.residual = np.asarray(status.residual, dtype=np.float64)
     m.residual_norm = float(status.residual_norm)
     m.threshold = float(status.threshold)
+    m.armed = bool(status.armed)
     m.detected = bool(status.detected)
     m.sigma = np.asarray(status.sigma, dtype=np.uint8)
     m.isolated_thruster = int(status.isolated_thruster)

@@ -47,7 +47,7 @@ chaser:
 thrusters:
   # 8 thrusters at the corners of the 2.5 x 2 x 2 m body, canted 55 deg from the x axis:
   # 1-4 on the +x (capture) face push -x, 5-8 on the -x face push +x. The 8 force/torque
-  # columns positively span R^6 (tests/dynamics/test_thrusters.py checks it with a linear program).
+  # columns positively span R^6 (tests/dynamics/test_dyn_thrusters.py checks it with a linear program).
   thrust_n: 22.0               # 22 N class bipropellant thruster (reference-parameters note)
   positions_body_m:
     - [1.25, 1.0, 1.0]

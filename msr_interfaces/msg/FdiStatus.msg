@@ -16,7 +16,9 @@ float64[3] residual
 float64 residual_norm
 # Threshold J_T of eq. (32), m.
 float64 threshold
-# Decision (32): residual_norm >= threshold (latched once declared).
+# The decision test is active (the observer's start-up transient is over).
+bool armed
+# Decision (32): residual_norm >= threshold while armed (latched once declared).
 bool detected
 # Isolation (33): thruster index per residual, 1..8, 0 before isolation starts.
 uint8[3] sigma

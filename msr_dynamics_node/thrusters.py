@@ -1,0 +1,210 @@
+"""Thruster geometry, force/torque matrix, positive-spanning check and the fault model of eq. (30).
+
+Thrusters are numbered 1..8 in the scenario and in :class:`ThrusterFault.thruster`; arrays
+are indexed 0..7. An "open fraction" is the fraction of full thrust a thruster delivers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linprog
+
+from msr_common.scenario import N_THRUSTERS, Fault, FaultType, Scenario, Thrusters
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ThrusterGeometry:
+    """Thruster layout in the chaser body frame (origin at the centre of mass).
+
+    Attributes
+    ----------
+    positions_body_m : ndarray, shape (8, 3)
+        Thruster positions, m.
+    directions_body : ndarray, shape (8, 3)
+        Unit directions of the force each thruster exerts on the chaser.
+    thrust_n : float
+        Full thrust of each thruster, N.
+    """
+
+    positions_body_m: Array
+    directions_body: Array
+    thrust_n: float
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.positions_body_m, dtype=float)
+        d = np.asarray(self.directions_body, dtype=float)
+        if p.shape != (N_THRUSTERS, 3) or d.shape != (N_THRUSTERS, 3):
+            raise ValueError(
+                f"positions_body_m and directions_body must have shape ({N_THRUSTERS}, 3), got {p.shape} and {d.shape}"
+            )
+        norms = np.linalg.norm(d, axis=1)
+        bad = np.flatnonzero(np.abs(norms - 1.0) > 1e-6)
+        if bad.size:
+            raise ValueError(
+                f"directions_body rows {[int(i) for i in bad + 1]} are not unit vectors (norms {norms[bad]})"
+            )
+        if not self.thrust_n > 0:
+            raise ValueError(f"thrust_n={self.thrust_n} must be positive")
+        object.__setattr__(self, "positions_body_m", p)
+        object.__setattr__(self, "directions_body", d)
+
+    @classmethod
+    def from_scenario(cls, thrusters: Thrusters | Scenario) -> ThrusterGeometry:
+        """Geometry of ``scenario.thrusters`` (a Scenario or its Thrusters section)."""
+        t = thrusters.thrusters if isinstance(thrusters, Scenario) else thrusters
+        return cls(np.array(t.positions_body_m, dtype=float), np.array(t.directions_body, dtype=float), t.thrust_n)
+
+    def force_torque_matrix(self) -> Array:
+        """Body force and torque per unit open fraction, shape (6, 8): column i is ``T [d_i; r_i × d_i]``.
+
+        Rows 0-2 are forces (N), rows 3-5 torques about the centre of mass (N m).
+        """
+        d = self.directions_body
+        return self.thrust_n * np.vstack((d.T, np.cross(self.positions_body_m, d).T))
+
+
+@dataclass(frozen=True)
+class SpanningResult:
+    """Outcome of :func:`positive_spanning`.
+
+    Attributes
+    ----------
+    spans : bool
+        Whether the columns positively span R^6 (every force/torque is a non-negative combination).
+    margin : float
+        Smallest entry of ``axis_authority``, in the units of the matrix rows (N or N m).
+    axis_authority : ndarray, shape (12,)
+        For each direction ``+e_0, -e_0, +e_1, ..., -e_5``: the largest ``s`` with ``A u = s e``
+        and every open fraction ``0 <= u_i <= 1``.
+    """
+
+    spans: bool
+    margin: float
+    axis_authority: Array
+
+
+def positive_spanning(matrix: Array, tol: float = 1e-9) -> SpanningResult:
+    """Test whether the columns of ``matrix`` (m, k) positively span R^m, with a margin, by linear programs.
+
+    For each of the 2m signed unit directions ``±e_j`` solve
+    ``max s  s.t.  A u = s e,  0 <= u <= 1,  s >= 0`` (``scipy.optimize.linprog``, HiGHS).
+    The columns positively span R^m iff every ``±e_j`` lies in their conic hull, i.e. iff all
+    2m optima are positive; the smallest optimum is the margin: the weakest pure force or
+    torque along a body axis that the set can produce with every thruster within [0, 1].
+
+    Parameters
+    ----------
+    matrix : array_like, shape (m, k)
+        Columns are the generating vectors (here the (6, 8) force/torque matrix).
+    tol : float
+        ``spans`` is ``margin > tol * max|matrix|``.
+    """
+    A = np.asarray(matrix, dtype=float)
+    if A.ndim != 2 or A.shape[1] < 1:
+        raise ValueError(f"matrix must be 2-D with at least one column, got shape {A.shape}")
+    m, k = A.shape
+    c = np.zeros(k + 1)
+    c[-1] = -1.0
+    bounds = [(0.0, 1.0)] * k + [(0.0, None)]
+    authority = np.empty(2 * m)
+    for j in range(m):
+        for sign_index, sign in enumerate((1.0, -1.0)):
+            e = np.zeros(m)
+            e[j] = sign
+            res = linprog(c, A_eq=np.hstack((A, -e[:, None])), b_eq=np.zeros(m), bounds=bounds, method="highs")
+            if res.status != 0:
+                raise RuntimeError(f"linprog failed for direction {sign:+.0f}e_{j}: {res.message}")
+            authority[2 * j + sign_index] = -res.fun + 0.0  # + 0.0: no -0.0
+    margin = float(authority.min())
+    return SpanningResult(spans=margin > tol * float(np.abs(A).max()), margin=margin, axis_authority=authority)
+
+
+@dataclass(frozen=True)
+class ThrusterFault:
+    """One thruster fault of eq. (30), active while ``onset_s <= t < end_s``.
+
+    With ``u_f = (I - Ψ) u``: stuck open delivers 1, stuck closed 0, stuck at ``c`` delivers
+    ``c`` (``ψ = 1 - c/u``), loss of efficiency ``ψ`` delivers ``(1 - ψ) u``.
+
+    Attributes
+    ----------
+    thruster : int
+        Thruster number, 1..8.
+    type : FaultType
+    onset_s, end_s : float
+        Window of the fault, sim s.
+    value : float or None
+        ``c`` (stuck_at) or ``ψ`` (loss_of_efficiency); None otherwise.
+    """
+
+    thruster: int
+    type: FaultType
+    onset_s: float
+    end_s: float
+    value: float | None = None
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.thruster <= N_THRUSTERS:
+            raise ValueError(f"thruster={self.thruster} must be in 1..{N_THRUSTERS}")
+        if not self.end_s > self.onset_s:
+            raise ValueError(f"fault window [{self.onset_s}, {self.end_s}) is empty")
+        needs = self.type in (FaultType.STUCK_AT, FaultType.LOSS_OF_EFFICIENCY)
+        if needs != (self.value is not None):
+            raise ValueError(f"value={self.value} does not match fault type {self.type.value}")
+        if self.value is not None and not 0.0 <= self.value <= 1.0:
+            raise ValueError(f"value={self.value} must be in [0, 1]")
+
+    @classmethod
+    def from_scenario(cls, fault: Fault) -> ThrusterFault:
+        """Fault of a scenario's ``fault`` section."""
+        return cls(fault.thruster, fault.type, fault.onset_s, fault.end_s, fault.value)
+
+    @property
+    def index(self) -> int:
+        """Array index 0..7 of the faulty thruster."""
+        return self.thruster - 1
+
+    def is_active(self, t_s: float) -> bool:
+        """Whether the fault acts at time ``t_s``."""
+        return self.onset_s <= t_s < self.end_s
+
+    def delivered(self, nominal_fraction: float) -> float:
+        """Open fraction delivered while active (eq. 30) for a nominal (commanded) fraction."""
+        if self.type is FaultType.STUCK_OPEN:
+            return 1.0
+        if self.type is FaultType.STUCK_CLOSED:
+            return 0.0
+        if self.type is FaultType.STUCK_AT:
+            return float(self.value)  # type: ignore[arg-type]
+        return (1.0 - float(self.value)) * nominal_fraction  # type: ignore[arg-type]
+
+    def delivered_integral(self, nominal_integral_s: Array | float, duration_s: Array | float) -> Array:
+        """Delivered open time (fraction × s) over stretches inside the window, from their nominal open time.
+
+        Parameters
+        ----------
+        nominal_integral_s : float or ndarray
+            Integral of the nominal open fraction over each stretch, s.
+        duration_s : float or ndarray, same shape
+            Length of each stretch (all of it inside the fault window), s.
+
+        Returns
+        -------
+        ndarray, same shape
+            ``duration`` (stuck open), 0 (stuck closed), ``c duration`` (stuck at c) or
+            ``(1 - ψ) nominal`` (loss of efficiency).
+        """
+        nominal = np.asarray(nominal_integral_s, dtype=float)
+        duration = np.asarray(duration_s, dtype=float)
+        if self.type is FaultType.STUCK_OPEN:
+            return duration.copy()
+        if self.type is FaultType.STUCK_CLOSED:
+            return np.zeros_like(duration)
+        if self.type is FaultType.STUCK_AT:
+            return float(self.value) * duration  # type: ignore[arg-type]
+        return (1.0 - float(self.value)) * nominal  # type: ignore[arg-type]

@@ -1,0 +1,177 @@
+"""``msr-table1``: the paper's Table 1, reproduced on this project's public parameter set.
+
+1. Fly the reference scenario fault-free on ``--seeds`` seeds (J_T is chosen from these) and on
+   ``--validation-seeds`` further seeds (false alarms are counted on these, which J_T never saw).
+2. Fly each of the 8 thrusters stuck fully open at 1200 s for 60 s (seed 1).
+3. For each FDI design (the paper's, the improved one of Remark 1, and a plain observer without
+   the Padé augmentation), replay the FDI on the same flights: J_T = margin x the largest armed
+   fault-free ‖r‖ over the selection seeds, then detection and isolation times per thruster.
+
+The FDI does not act on the flight, so replaying it on recorded flights is exact (see
+:mod:`msr_orchestrator.inprocess`). Prints markdown; ``--out`` also writes it with the raw numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from msr_common.scenario import Scenario, ScenarioError, load_scenario
+from msr_fdi_node.decision import threshold_from_max
+from msr_fdi_node.design import Design, paper_design, plain_design
+from msr_fdi_node.fdi import Fdi, cached_design
+from msr_orchestrator.inprocess import Flight, fly, replay_fdi
+
+PAPER_DETECTION_S = [1.1, 0.7, 0.5, 0.4, 0.4, 0.5, 0.7, 1.1]
+PAPER_ISOLATION_S = [2.8, 1.8, 2.1, 2.1, 1.3, 4.0, 2.1, 2.1]
+DESIGNS = ("paper", "improved", "plain")
+
+
+def _design(scenario: Scenario, name: str) -> Design:
+    if name == "paper":
+        return paper_design(scenario)
+    if name == "plain":
+        return plain_design(scenario)
+    return cached_design(scenario.model_copy(update={"fdi": scenario.fdi.model_copy(update={"design": name})}))
+
+
+def _scenario(path: Path, thruster: int | None, seed: int, overrides: list[str]) -> Scenario:
+    fault = [f"fault.thruster={thruster}", "fault.type=stuck_open", "fault.onset_s=1200", "fault.duration_s=60",
+             "fault.value=null"] if thruster else ["fault=null"]
+    return load_scenario(path, overrides=[*overrides, *fault], seed=seed)
+
+
+def _fly(args: tuple[Path, int | None, int, list[str]]) -> Flight:
+    return fly(_scenario(*args))
+
+
+def max_armed_norm(flight: Flight, fdi: Fdi) -> float:
+    run = replay_fdi(flight, fdi)
+    a = run.arrays()
+    norms = a["residual_norm"][a["armed"] & np.isfinite(a["residual_norm"])]
+    return float(norms.max())
+
+
+def evaluate_design(name: str, selection: list[Flight], validation: list[Flight], faults: list[Flight],
+                    margin: float) -> dict[str, Any]:
+    """J_T from the selection flights, false alarms on the validation ones, Table 1 rows on the faults."""
+    s = faults[0].scenario
+    design = _design(s, name)
+    probe = 1e9  # no declaration: the norms alone are wanted
+    selection_max = [max_armed_norm(f, Fdi(f.scenario, design=design, threshold_m=probe)) for f in selection]
+    choice = threshold_from_max(selection_max, margin=margin)
+    j_t = choice.value
+    validation_max = [max_armed_norm(f, Fdi(f.scenario, design=design, threshold_m=probe)) for f in validation]
+    false_alarms = sum(bool(replay_fdi(f, Fdi(f.scenario, design=design, threshold_m=j_t)).result()["false_alarm"])
+                       for f in [*selection, *validation])
+    rows = [replay_fdi(f, Fdi(f.scenario, design=design, threshold_m=j_t)).result() for f in faults]
+    return {
+        "design": name,
+        "threshold_m": j_t,
+        "threshold_text": choice.text(),
+        "selection_max_norm_m": selection_max,
+        "validation_max_norm_m": validation_max,
+        "false_alarm_runs": false_alarms,
+        "fault_free_runs": len(selection) + len(validation),
+        "rows": rows,
+    }
+
+
+def _fmt(x: float | None) -> str:
+    return "-" if x is None else f"{x:.1f}"
+
+
+def markdown(results: list[dict[str, Any]], meta: dict[str, Any]) -> str:
+    thrusters = meta["thrusters"]
+    head = "| thruster | " + " | ".join(str(i) for i in thrusters) + " |"
+    rule = "|---|" + "---|" * len(thrusters)
+    lines = [
+        f"Stuck-open thruster at 1200 s for 60 s, `{meta['scenario']}`, majority vote, N = {meta['window']}, "
+        f"N_c = {meta['confirmation']}; J_T = {meta['margin']} x the largest armed fault-free ‖r‖ over "
+        f"{meta['seeds']} seeds; false alarms counted on those and {meta['validation_seeds']} more.",
+        "",
+        head, rule,
+        "| Fonod et al. Table 1: detection (s) | " + " | ".join(f"{PAPER_DETECTION_S[i - 1]:.1f}" for i in thrusters) + " |",
+        "| Fonod et al. Table 1: isolation (s) | " + " | ".join(f"{PAPER_ISOLATION_S[i - 1]:.1f}" for i in thrusters) + " |",
+    ]
+    for r in results:
+        det = [_fmt(row["detection_time_s"]) for row in r["rows"]]
+        iso = [_fmt(row["isolation_time_s"]) + ("" if row["correct"] else f" (T{row['isolated_thruster']})")
+               for row in r["rows"]]
+        lines.append(f"| {r['design']}: detection (s) | " + " | ".join(det) + " |")
+        lines.append(f"| {r['design']}: isolation (s) | " + " | ".join(iso) + " |")
+    lines += ["", "| design | J_T (m) | max fault-free ‖r‖, selection (m) | max, validation (m) | false-alarm runs | "
+              "correct isolations | worst detection (s) | worst isolation (s) |", "|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        det = [row["detection_time_s"] for row in r["rows"]]
+        iso = [row["isolation_time_s"] for row in r["rows"]]
+        worst = (lambda xs: "-" if any(x is None for x in xs) else f"{max(xs):.1f}")
+        lines.append(
+            f"| {r['design']} | {r['threshold_m']:.4g} | {max(r['selection_max_norm_m']):.4g} | "
+            f"{max(r['validation_max_norm_m']) if r['validation_max_norm_m'] else float('nan'):.4g} | "
+            f"{r['false_alarm_runs']}/{r['fault_free_runs']} | {sum(bool(x['correct']) for x in r['rows'])}/{len(r['rows'])} | "
+            f"{worst(det)} | {worst(iso)} |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="msr-table1", description=__doc__.split("\n")[0])
+    p.add_argument("--scenario", type=Path, default=Path("scenarios/stuck_open.yaml"))
+    p.add_argument("--seeds", type=int, default=20, help="fault-free seeds J_T is chosen from (default 20)")
+    p.add_argument("--validation-seeds", type=int, default=10, help="further fault-free seeds (default 10)")
+    p.add_argument("--margin", type=float, default=1.2, help="J_T = margin x max fault-free norm (default 1.2)")
+    p.add_argument("--designs", default=",".join(DESIGNS), help=f"comma-separated, from {DESIGNS}")
+    p.add_argument("--thrusters", default="1,2,3,4,5,6,7,8")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--out", type=Path, help="folder for table1.md and table1.json")
+    args = p.parse_args(argv)
+    designs = [d for d in args.designs.split(",") if d]
+    if bad := [d for d in designs if d not in DESIGNS]:
+        print(f"msr-table1: --designs: unknown {bad}, expected some of {DESIGNS}", file=sys.stderr)
+        return 2
+    try:
+        thrusters = [int(x) for x in args.thrusters.split(",")]
+        base = _scenario(args.scenario, None, 1, args.overrides)
+    except (ValueError, ScenarioError) as err:
+        print(f"msr-table1: {err}", file=sys.stderr)
+        return 2
+    if args.seeds < 1 or args.validation_seeds < 0 or not args.margin >= 1.0:
+        print("msr-table1: --seeds >= 1, --validation-seeds >= 0 and --margin >= 1 are required", file=sys.stderr)
+        return 2
+    t0 = time.monotonic()
+    jobs = [(args.scenario, None, seed, args.overrides) for seed in range(1, args.seeds + args.validation_seeds + 1)]
+    jobs += [(args.scenario, t, 1, args.overrides) for t in thrusters]
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        flights = list(pool.map(_fly, jobs))
+    ff = flights[: args.seeds + args.validation_seeds]
+    selection, validation, faults = ff[: args.seeds], ff[args.seeds:], flights[len(ff):]
+    results = [evaluate_design(d, selection, validation, faults, args.margin) for d in designs]
+    meta = {"scenario": str(args.scenario), "window": base.fdi.window_samples,
+            "confirmation": base.fdi.confirmation_samples, "margin": args.margin, "seeds": args.seeds,
+            "validation_seeds": args.validation_seeds, "thrusters": thrusters, "overrides": args.overrides,
+            "wall_s": time.monotonic() - t0}
+    text = markdown(results, meta)
+    print(text)
+    for r in results:
+        print(f"\n{r['design']}: {r['threshold_text']}", file=sys.stderr)
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "table1.md").write_text(text + "\n")
+        (args.out / "table1.json").write_text(json.dumps({"meta": meta, "results": results}, indent=2) + "\n")
+    return 0
+
+
+def cli() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    cli()

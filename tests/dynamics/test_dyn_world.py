@@ -1,0 +1,84 @@
+"""World API: initial truth from the scenario, time bookkeeping, determinism."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from msr_common import rotations
+from msr_common.samples import ThrusterCommand
+from msr_common.scenario import load_scenario
+from msr_dynamics_node import frames
+from msr_dynamics_node.pulses import idle_command
+from msr_dynamics_node.world import World
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+
+
+def test_initial_truth_is_the_scenario_initial_state():
+    s = load_scenario(
+        SCENARIOS / "fault_free.yaml",
+        overrides=[
+            "chaser.initial.attitude_error_deg=[2.0, -1.0, 3.0]",
+            "chaser.initial.rate_body_radps=[0.001, 0.002, -0.003]",
+            "orbit.raan_deg=40.0",
+            "orbit.argument_of_latitude_deg=75.0",
+        ],
+    )
+    w = World(s)
+    assert (w.t_s, w.step_index) == (0.0, 0)
+    tr = w.truth()
+    ini = s.chaser.initial
+    np.testing.assert_allclose(tr.position_lvlh_m, ini.position_lvlh_m, atol=1e-9)
+    np.testing.assert_allclose(tr.velocity_lvlh_mps, ini.velocity_lvlh_mps, atol=1e-12)
+    q_err = rotations.from_rotation_vector(np.radians(ini.attitude_error_deg))
+    assert rotations.angle_between(tr.q_lvlh_body, q_err) < 1e-7
+    r_t, v_t = frames.circular_orbit_state(s.orbit, s.mars.gm_m3ps2, s.mars.equatorial_radius_m)
+    np.testing.assert_allclose(tr.target_position_inertial_m, r_t, rtol=1e-15)
+    np.testing.assert_allclose(tr.target_velocity_inertial_mps, v_t, rtol=1e-15)
+    np.testing.assert_allclose(rotations.dcm(tr.q_inertial_lvlh), frames.lvlh_dcm(r_t, v_t), atol=1e-15)
+    # Truth's rate is relative to inertial: remove the LVLH rate seen in body axes
+    w_lvlh_body = rotations.dcm(tr.q_lvlh_body).T @ frames.lvlh_angular_velocity(r_t, v_t)
+    np.testing.assert_allclose(tr.rate_body_radps - w_lvlh_body, ini.rate_body_radps, atol=1e-15)
+    # q_inertial_body = q_inertial_lvlh ⊗ q_lvlh_body
+    q_ib = rotations.multiply(tr.q_inertial_lvlh, tr.q_lvlh_body)
+    assert rotations.angle_between(q_ib, w.inertial_state().q_inertial_body) < 1e-7
+
+
+def test_lvlh_aligned_chaser_stays_aligned_on_v_bar_at_rest():
+    """At rest on V-bar with the orbit rate, the chaser holds its LVLH attitude and position (J2 etc. off)."""
+    s = load_scenario(
+        SCENARIOS / "fault_free.yaml",
+        overrides=[
+            "perturbations.j2=false",
+            "perturbations.drag=false",
+            "perturbations.srp=false",
+            "chaser.initial.velocity_lvlh_mps=[0.0, 0.0, 0.0]",
+            "chaser.inertia_kgm2=[1800.0, 1800.0, 1800.0]",  # spherical: no gravity-gradient torque
+        ],
+    )
+    w = World(s)
+    for _ in range(1000):
+        w.apply(idle_command(w.t_s))
+        w.advance()
+    tr = w.truth()
+    assert w.step_index == 1000 and w.t_s == pytest.approx(100.0, abs=1e-12)
+    # V-bar points are CW equilibria; the nonlinear remainder 1.5 n² x²/a ≈ 1.1e-10 m/s² moves it 0.5 a t² ≈ 6e-7 m
+    np.testing.assert_allclose(tr.position_lvlh_m, [-20.0, 0.0, 0.0], atol=1e-6)
+    assert rotations.angle_between(tr.q_lvlh_body, np.array([0.0, 0.0, 0.0, 1.0])) < 1e-7
+
+
+def test_runs_are_deterministic():
+    s = load_scenario(SCENARIOS / "stuck_open.yaml", overrides=["fault.onset_s=0.3"])
+    worlds = [World(s), World(s)]
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        on = rng.uniform(0, 0.1, 8)
+        cmd = ThrusterCommand(worlds[0].t_s, on / 0.1, on, 0.1, np.full(8, 0.005), np.zeros(3), np.zeros(3))
+        for w in worlds:
+            w.apply(cmd)
+            w.advance()
+    np.testing.assert_array_equal(worlds[0].state_vector, worlds[1].state_vector)
+    np.testing.assert_array_equal(worlds[0].delivered_fractions, worlds[1].delivered_fractions)
