@@ -1,8 +1,9 @@
 """``msr_dynamics``: the world. Owns ``/clock`` and advances sim time in lockstep.
 
 Step k: publish ``/clock`` = t_k, the truth of t_k and the fault truth; then wait until the
-thruster command stamped t_k (and, when the FDI runs, the k-th FDI status) has arrived;
-integrate to t_{k+1}. At ``run.speed`` > 0 the step is also held until the wall clock reaches
+thruster command stamped t_k has arrived; integrate to t_{k+1}. The FDI is not in the loop (it
+never acts on the flight), so it may trail by up to ``FDI_LAG_STEPS`` steps, which takes it off
+the critical path; the run ends only when its status of the last step has arrived. At ``run.speed`` > 0 the step is also held until the wall clock reaches
 t_{k+1} / speed. Results therefore depend only on the scenario and the seed, never on load.
 """
 
@@ -15,11 +16,16 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, String
 
 from msr_common import topics
+from msr_common.progress import Progress, ProgressWriter
 from msr_dynamics_node.world import World
 from msr_interfaces.msg import FaultTruth, FdiStatus, ThrusterCommand
 from msr_ros import qos
 from msr_ros.convert import FAULT_TYPE_CODES, command_from_msg, from_stamp, stamp, truth_to_msgs
 from msr_ros.runtime import MsrNode, main_for
+
+
+FDI_LAG_STEPS = 10
+"""How far the FDI may trail the dynamics, in steps: bounded so that it cannot fall behind."""
 
 
 class DynamicsNode(MsrNode):
@@ -31,7 +37,7 @@ class DynamicsNode(MsrNode):
         self.n_steps = s.n_steps
         self.speed = float(self._param("run.speed", 0.0))
         progress = str(self._param("run.progress_file", ""))
-        self._progress = open(progress, "w") if progress else None  # held open for the whole run
+        self._progress = ProgressWriter(progress) if progress else None
         self.pub_clock = self.publisher(Clock, topics.CLOCK)
         self.pub_rel = self.publisher(Odometry, topics.TRUTH_RELATIVE)
         self.pub_tgt = self.publisher(Odometry, topics.TRUTH_TARGET)
@@ -78,13 +84,12 @@ class DynamicsNode(MsrNode):
         if self.k > 0:
             self.pub_delivered.publish(Float64MultiArray(data=[float(x) for x in self.world.delivered_fractions]))
         if self._progress is not None and (self.k % 10 == 0 or self.k == self.n_steps):
-            self._progress.seek(0)
-            self._progress.write(f"{self.k} {self.n_steps} {self.wall0:.6f} {time.monotonic():.6f}\n")
-            self._progress.flush()
+            self._progress.write(Progress(self.k, self.n_steps, self.wall0, time.monotonic()))
 
     def _step_inputs_here(self) -> bool:
         t_ns = self.k * self.period_ns
-        return t_ns in self.commands and (not self.with_fdi or self.fdi_count >= self.k + 1)
+        lag = 0 if self.k == self.n_steps else FDI_LAG_STEPS
+        return t_ns in self.commands and (not self.with_fdi or self.fdi_count >= self.k + 1 - lag)
 
     def waiting_on(self) -> str:
         """The topic the lockstep waits for now (for the orchestrator's stall report)."""

@@ -13,12 +13,12 @@ from __future__ import annotations
 from collections import OrderedDict, deque
 
 import numpy as np
-from msr_interfaces.msg import FdiStatus, NavSolution, ThrusterCommand
 
 from msr_common import topics
 from msr_common.samples import NavSample
 from msr_fdi_node.fdi import Fdi
 from msr_fdi_node.fdi import FdiStatus as StatusRecord
+from msr_interfaces.msg import FdiStatus, NavSolution, ThrusterCommand
 from msr_ros import qos
 from msr_ros.convert import command_from_msg, from_stamp, nav_from_msg, stamp, to_ns
 from msr_ros.runtime import MsrNode, main_for

@@ -15,20 +15,21 @@ from collections.abc import Callable
 from std_msgs.msg import String, UInt8MultiArray
 
 from msr_common import topics
+from msr_common.progress import Progress, ProgressWriter
 from msr_ros import qos
 from msr_ros.runtime import MsrNode, main_for
 
 # Serialized sizes of the graph's messages, bytes (measured on the real types).
 SIZES = {
     topics.CLOCK: 12,
-    topics.TRUTH_RELATIVE: 720,
-    topics.TRUTH_TARGET: 720,
+    topics.TRUTH_RELATIVE: 724,
+    topics.TRUTH_TARGET: 732,
     topics.FAULT_TRUTH: 48,
     topics.DELIVERED: 84,
-    topics.NAV_SOLUTION: 136,
-    topics.THRUSTER_COMMAND: 244,
-    topics.WRENCH_COMMAND: 80,
-    topics.FDI_STATUS: 176,
+    topics.NAV_SOLUTION: 128,
+    topics.THRUSTER_COMMAND: 228,
+    topics.WRENCH_COMMAND: 76,
+    topics.FDI_STATUS: 145,
 }
 DRIVER_OUT = (topics.CLOCK, topics.TRUTH_RELATIVE, topics.TRUTH_TARGET, topics.FAULT_TRUTH, topics.DELIVERED)
 RELAYS = {
@@ -65,12 +66,16 @@ class BareNode(MsrNode):
         for t in ins:
             self.counts[t] = 0
             self.create_subscription(UInt8MultiArray, t, self._counter(t), qos.DATA, raw=True)
+        if self.role in RELAYS:
+            # the real nodes hear /clock through their sim-time clock
+            self.create_subscription(UInt8MultiArray, topics.CLOCK, lambda _d: None, qos.DATA, raw=True)
         self.n_steps = self.scenario.n_steps
         self.ready_nodes: set[str] = set()
         if self.role == topics.DYNAMICS:
             self.create_subscription(String, topics.READY, lambda m: self.ready_nodes.add(m.data), qos.READY)
         self.wall0 = 0.0
-        self.wall1 = 0.0
+        progress = str(self._param("run.progress_file", ""))
+        self._progress = ProgressWriter(progress) if progress and self.role == topics.DYNAMICS else None
 
     def _counter(self, topic: str) -> Callable[[bytes], None]:
         def on_message(_data: bytes) -> None:
@@ -87,6 +92,8 @@ class BareNode(MsrNode):
     def _publish_step(self) -> None:
         for t in self.outs:
             self.pubs[t].publish(_payload(t))
+        if self._progress is not None and (self.k % 10 == 0 or self.k == self.n_steps):
+            self._progress.write(Progress(self.k, self.n_steps, self.wall0, time.monotonic()))
 
     def poll(self) -> None:
         if self.role != topics.DYNAMICS:
@@ -103,9 +110,7 @@ class BareNode(MsrNode):
             return
         while min(self.counts.values()) >= self.k + 1:
             if self.k == self.n_steps:
-                self.wall1 = time.monotonic()
                 self.finished = True
-                print(f"bare chain: {self.n_steps} steps in {self.wall1 - self.wall0:.3f} s", flush=True)
                 return
             self.k += 1
             self._publish_step()

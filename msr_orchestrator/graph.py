@@ -23,6 +23,7 @@ import yaml
 
 from msr_common import topics
 from msr_common.flat_params import flatten
+from msr_common.progress import Progress, read_progress
 from msr_common.scenario import Scenario, scenario_to_mapping
 from msr_orchestrator.domain import DomainLease
 from msr_ros.environment import ros_environment
@@ -51,14 +52,6 @@ class RunInterruptedError(RuntimeError):
     def __init__(self, signum: int) -> None:
         super().__init__(f"interrupted by {signal.Signals(signum).name}")
         self.signum = signum
-
-
-@dataclass
-class Progress:
-    step: int
-    n_steps: int
-    wall_start: float
-    wall_now: float
 
 
 @dataclass
@@ -110,11 +103,7 @@ class GraphRun:
         self.params_file.write_text(yaml.safe_dump(doc, sort_keys=False))
 
     def read_progress(self) -> Progress | None:
-        try:
-            parts = self.progress_file.read_text().split()
-            return Progress(int(parts[0]), int(parts[1]), float(parts[2]), float(parts[3]))
-        except (OSError, ValueError, IndexError):
-            return None
+        return read_progress(self.progress_file)
 
     def log_tail(self, node: str, lines: int = 15) -> str:
         try:

@@ -17,9 +17,10 @@ from typing import Any
 import yaml
 
 from msr_common import topics
+from msr_common.progress import Progress
 from msr_common.scenario import ScenarioError, load_scenario, scenario_to_mapping
 from msr_orchestrator.bag_reader import BagError, topic_counts
-from msr_orchestrator.graph import GraphRun, Progress, RunFailureError, RunInterruptedError
+from msr_orchestrator.graph import GraphRun, RunFailureError, RunInterruptedError
 from msr_orchestrator.summary import run_result
 
 

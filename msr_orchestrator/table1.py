@@ -43,8 +43,17 @@ def _design(scenario: Scenario, name: str) -> Design:
 
 
 def _scenario(path: Path, thruster: int | None, seed: int, overrides: list[str]) -> Scenario:
-    fault = [f"fault.thruster={thruster}", "fault.type=stuck_open", "fault.onset_s=1200", "fault.duration_s=60",
-             "fault.value=null"] if thruster else ["fault=null"]
+    fault = (
+        [
+            f"fault.thruster={thruster}",
+            "fault.type=stuck_open",
+            "fault.onset_s=1200",
+            "fault.duration_s=60",
+            "fault.value=null",
+        ]
+        if thruster
+        else ["fault=null"]
+    )
     return load_scenario(path, overrides=[*overrides, *fault], seed=seed)
 
 
@@ -59,8 +68,9 @@ def max_armed_norm(flight: Flight, fdi: Fdi) -> float:
     return float(norms.max())
 
 
-def evaluate_design(name: str, selection: list[Flight], validation: list[Flight], faults: list[Flight],
-                    margin: float) -> dict[str, Any]:
+def evaluate_design(
+    name: str, selection: list[Flight], validation: list[Flight], faults: list[Flight], margin: float
+) -> dict[str, Any]:
     """J_T from the selection flights, false alarms on the validation ones, Table 1 rows on the faults."""
     s = faults[0].scenario
     design = _design(s, name)
@@ -69,8 +79,10 @@ def evaluate_design(name: str, selection: list[Flight], validation: list[Flight]
     choice = threshold_from_max(selection_max, margin=margin)
     j_t = choice.value
     validation_max = [max_armed_norm(f, Fdi(f.scenario, design=design, threshold_m=probe)) for f in validation]
-    false_alarms = sum(bool(replay_fdi(f, Fdi(f.scenario, design=design, threshold_m=j_t)).result()["false_alarm"])
-                       for f in [*selection, *validation])
+    false_alarms = sum(
+        bool(replay_fdi(f, Fdi(f.scenario, design=design, threshold_m=j_t)).result()["false_alarm"])
+        for f in [*selection, *validation]
+    )
     rows = [replay_fdi(f, Fdi(f.scenario, design=design, threshold_m=j_t)).result() for f in faults]
     return {
         "design": name,
@@ -88,6 +100,10 @@ def _fmt(x: float | None) -> str:
     return "-" if x is None else f"{x:.1f}"
 
 
+def _worst(xs: list[float | None]) -> str:
+    return "-" if any(x is None for x in xs) else f"{max(x for x in xs if x is not None):.1f}"
+
+
 def markdown(results: list[dict[str, Any]], meta: dict[str, Any]) -> str:
     thrusters = meta["thrusters"]
     head = "| thruster | " + " | ".join(str(i) for i in thrusters) + " |"
@@ -97,27 +113,39 @@ def markdown(results: list[dict[str, Any]], meta: dict[str, Any]) -> str:
         f"N_c = {meta['confirmation']}; J_T = {meta['margin']} x the largest armed fault-free ‖r‖ over "
         f"{meta['seeds']} seeds; false alarms counted on those and {meta['validation_seeds']} more.",
         "",
-        head, rule,
-        "| Fonod et al. Table 1: detection (s) | " + " | ".join(f"{PAPER_DETECTION_S[i - 1]:.1f}" for i in thrusters) + " |",
-        "| Fonod et al. Table 1: isolation (s) | " + " | ".join(f"{PAPER_ISOLATION_S[i - 1]:.1f}" for i in thrusters) + " |",
+        head,
+        rule,
+        "| Fonod et al. Table 1: detection (s) | "
+        + " | ".join(f"{PAPER_DETECTION_S[i - 1]:.1f}" for i in thrusters)
+        + " |",
+        "| Fonod et al. Table 1: isolation (s) | "
+        + " | ".join(f"{PAPER_ISOLATION_S[i - 1]:.1f}" for i in thrusters)
+        + " |",
     ]
     for r in results:
         det = [_fmt(row["detection_time_s"]) for row in r["rows"]]
-        iso = [_fmt(row["isolation_time_s"]) + ("" if row["correct"] else f" (T{row['isolated_thruster']})")
-               for row in r["rows"]]
+        iso = [
+            _fmt(row["isolation_time_s"]) + ("" if row["correct"] else f" (T{row['isolated_thruster']})")
+            for row in r["rows"]
+        ]
         lines.append(f"| {r['design']}: detection (s) | " + " | ".join(det) + " |")
         lines.append(f"| {r['design']}: isolation (s) | " + " | ".join(iso) + " |")
-    lines += ["", "| design | J_T (m) | max fault-free ‖r‖, selection (m) | max, validation (m) | false-alarm runs | "
-              "correct isolations | worst detection (s) | worst isolation (s) |", "|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "| design | J_T (m) | max fault-free ‖r‖, selection (m) | max, validation (m) | false-alarm runs | "
+        "correct isolations | worst detection (s) | worst isolation (s) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in results:
         det = [row["detection_time_s"] for row in r["rows"]]
         iso = [row["isolation_time_s"] for row in r["rows"]]
-        worst = (lambda xs: "-" if any(x is None for x in xs) else f"{max(xs):.1f}")
         lines.append(
             f"| {r['design']} | {r['threshold_m']:.4g} | {max(r['selection_max_norm_m']):.4g} | "
-            f"{max(r['validation_max_norm_m']) if r['validation_max_norm_m'] else float('nan'):.4g} | "
-            f"{r['false_alarm_runs']}/{r['fault_free_runs']} | {sum(bool(x['correct']) for x in r['rows'])}/{len(r['rows'])} | "
-            f"{worst(det)} | {worst(iso)} |")
+            f"{max(r['validation_max_norm_m'], default=float('nan')):.4g} | "
+            f"{r['false_alarm_runs']}/{r['fault_free_runs']} | "
+            f"{sum(bool(x['correct']) for x in r['rows'])}/{len(r['rows'])} | "
+            f"{_worst(det)} | {_worst(iso)} |"
+        )
     return "\n".join(lines)
 
 
@@ -152,12 +180,19 @@ def main(argv: list[str] | None = None) -> int:
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         flights = list(pool.map(_fly, jobs))
     ff = flights[: args.seeds + args.validation_seeds]
-    selection, validation, faults = ff[: args.seeds], ff[args.seeds:], flights[len(ff):]
+    selection, validation, faults = ff[: args.seeds], ff[args.seeds :], flights[len(ff) :]
     results = [evaluate_design(d, selection, validation, faults, args.margin) for d in designs]
-    meta = {"scenario": str(args.scenario), "window": base.fdi.window_samples,
-            "confirmation": base.fdi.confirmation_samples, "margin": args.margin, "seeds": args.seeds,
-            "validation_seeds": args.validation_seeds, "thrusters": thrusters, "overrides": args.overrides,
-            "wall_s": time.monotonic() - t0}
+    meta = {
+        "scenario": str(args.scenario),
+        "window": base.fdi.window_samples,
+        "confirmation": base.fdi.confirmation_samples,
+        "margin": args.margin,
+        "seeds": args.seeds,
+        "validation_seeds": args.validation_seeds,
+        "thrusters": thrusters,
+        "overrides": args.overrides,
+        "wall_s": time.monotonic() - t0,
+    }
     text = markdown(results, meta)
     print(text)
     for r in results:

@@ -30,9 +30,10 @@ interfaces() {
   # The wheels' exported CMake targets name include folders of the machine that built them.
   inc=$(python -c "import sysconfig; print(sysconfig.get_paths()['include'])")
   npinc=$(python -c "import numpy; print(numpy.get_include())")
-  grep -rl "/opt/python/cp311-cp311" "$VIRTUAL_ENV"/share/*/cmake/ 2>/dev/null | xargs -r sed -i \
+  { grep -rl "/opt/python/cp311-cp311" "$VIRTUAL_ENV"/share/*/cmake/ 2>/dev/null || true; } | xargs -r sed -i \
     -e "s#/opt/python/cp311-cp311/include/python3.11#$inc#g" \
     -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#$npinc#g"
+  rm -rf build/msr_interfaces  # rosidl does not always notice an edited .msg: build afresh
   cmake -S msr_interfaces -B build/msr_interfaces -DCMAKE_INSTALL_PREFIX="$VIRTUAL_ENV" \
     -DPython3_EXECUTABLE="$(which python)" -DBUILD_TESTING=OFF > build/msr_interfaces.cmake.log 2>&1 \
     || { cat build/msr_interfaces.cmake.log; exit 1; }
