@@ -3,8 +3,9 @@
 Step k: publish ``/clock`` = t_k, the truth of t_k and the fault truth; then wait until the
 thruster command stamped t_k has arrived; integrate to t_{k+1}. The FDI is not in the loop (it
 never acts on the flight), so it may trail by up to ``FDI_LAG_STEPS`` steps, which takes it off
-the critical path; the run ends only when its status of the last step has arrived. At ``run.speed`` > 0 the step is also held until the wall clock reaches
-t_{k+1} / speed. Results therefore depend only on the scenario and the seed, never on load.
+the critical path; the run ends only when its status of the last step has arrived. At
+``run.speed`` > 0 the step is also held until the wall clock reaches t_{k+1} / speed.
+Results therefore depend only on the scenario and the seed, never on load.
 """
 
 from __future__ import annotations
@@ -22,7 +23,6 @@ from msr_interfaces.msg import FaultTruth, FdiStatus, ThrusterCommand
 from msr_ros import qos
 from msr_ros.convert import FAULT_TYPE_CODES, command_from_msg, from_stamp, stamp, truth_to_msgs
 from msr_ros.runtime import MsrNode, main_for
-
 
 FDI_LAG_STEPS = 10
 """How far the FDI may trail the dynamics, in steps: bounded so that it cannot fall behind."""

@@ -61,39 +61,55 @@ def _fly(args: tuple[Path, int | None, int, list[str]]) -> Flight:
     return fly(_scenario(*args))
 
 
-def max_armed_norm(flight: Flight, fdi: Fdi) -> float:
-    run = replay_fdi(flight, fdi)
+def max_armed_norm(flight: Flight, design: Design) -> float:
+    """Largest ‖r‖ while the decision test is armed; with no declaration possible (J_T = 1e9)."""
+    run = replay_fdi(flight, Fdi(flight.scenario, design=design, threshold_m=1e9))
     a = run.arrays()
-    norms = a["residual_norm"][a["armed"] & np.isfinite(a["residual_norm"])]
-    return float(norms.max())
+    return float(a["residual_norm"][a["armed"] & np.isfinite(a["residual_norm"])].max())
 
 
-def evaluate_design(
-    name: str, selection: list[Flight], validation: list[Flight], faults: list[Flight], margin: float
-) -> dict[str, Any]:
-    """J_T from the selection flights, false alarms on the validation ones, Table 1 rows on the faults."""
-    s = faults[0].scenario
-    design = _design(s, name)
-    probe = 1e9  # no declaration: the norms alone are wanted
-    selection_max = [max_armed_norm(f, Fdi(f.scenario, design=design, threshold_m=probe)) for f in selection]
-    choice = threshold_from_max(selection_max, margin=margin)
+def _with_isolation(s: Scenario, isolation: str) -> Scenario:
+    return s.model_copy(update={"fdi": s.fdi.model_copy(update={"isolation": isolation})})
+
+
+def evaluate_variants(
+    design_name: str,
+    isolations: list[str],
+    selection: list[Flight],
+    validation: list[Flight],
+    faults: list[Flight],
+    margin: float,
+) -> list[dict[str, Any]]:
+    """J_T from the selection flights, false alarms on all fault-free ones, Table 1 rows on the faults.
+
+    A fault-free run raises a false alarm exactly when an armed ‖r‖ reaches J_T (decision 32), so
+    the fault-free maxima give the false alarms without a replay at J_T.
+    """
+    design = _design(faults[0].scenario, design_name)
+    selection_max = [max_armed_norm(f, design) for f in selection]
+    validation_max = [max_armed_norm(f, design) for f in validation]
+    choice = threshold_from_max([np.array([m]) for m in selection_max], margin=margin)
     j_t = choice.value
-    validation_max = [max_armed_norm(f, Fdi(f.scenario, design=design, threshold_m=probe)) for f in validation]
-    false_alarms = sum(
-        bool(replay_fdi(f, Fdi(f.scenario, design=design, threshold_m=j_t)).result()["false_alarm"])
-        for f in [*selection, *validation]
-    )
-    rows = [replay_fdi(f, Fdi(f.scenario, design=design, threshold_m=j_t)).result() for f in faults]
-    return {
-        "design": name,
-        "threshold_m": j_t,
-        "threshold_text": choice.text(),
-        "selection_max_norm_m": selection_max,
-        "validation_max_norm_m": validation_max,
-        "false_alarm_runs": false_alarms,
-        "fault_free_runs": len(selection) + len(validation),
-        "rows": rows,
-    }
+    out = []
+    for isolation in isolations:
+        rows = [
+            replay_fdi(f, Fdi(_with_isolation(f.scenario, isolation), design=design, threshold_m=j_t)).result()
+            for f in faults
+        ]
+        out.append(
+            {
+                "design": design_name,
+                "isolation": isolation,
+                "threshold_m": j_t,
+                "threshold_text": choice.text(),
+                "selection_max_norm_m": selection_max,
+                "validation_max_norm_m": validation_max,
+                "false_alarm_runs": sum(m >= j_t for m in [*selection_max, *validation_max]),
+                "fault_free_runs": len(selection) + len(validation),
+                "rows": rows,
+            }
+        )
+    return out
 
 
 def _fmt(x: float | None) -> str:
@@ -109,7 +125,8 @@ def markdown(results: list[dict[str, Any]], meta: dict[str, Any]) -> str:
     head = "| thruster | " + " | ".join(str(i) for i in thrusters) + " |"
     rule = "|---|" + "---|" * len(thrusters)
     lines = [
-        f"Stuck-open thruster at 1200 s for 60 s, `{meta['scenario']}`, majority vote, N = {meta['window']}, "
+        f"Stuck-open thruster at 1200 s for 60 s, `{meta['scenario']}`, correlation rule with majority vote, "
+        f"N = {meta['window']}, "
         f"N_c = {meta['confirmation']}; J_T = {meta['margin']} x the largest armed fault-free ‖r‖ over "
         f"{meta['seeds']} seeds; false alarms counted on those and {meta['validation_seeds']} more.",
         "",
@@ -122,25 +139,28 @@ def markdown(results: list[dict[str, Any]], meta: dict[str, Any]) -> str:
         + " | ".join(f"{PAPER_ISOLATION_S[i - 1]:.1f}" for i in thrusters)
         + " |",
     ]
+    shown: set[str] = set()
     for r in results:
-        det = [_fmt(row["detection_time_s"]) for row in r["rows"]]
+        if r["design"] not in shown:  # detection does not depend on the isolation rule
+            shown.add(r["design"])
+            det = [_fmt(row["detection_time_s"]) for row in r["rows"]]
+            lines.append(f"| {r['design']}: detection (s) | " + " | ".join(det) + " |")
         iso = [
             _fmt(row["isolation_time_s"]) + ("" if row["correct"] else f" (T{row['isolated_thruster']})")
             for row in r["rows"]
         ]
-        lines.append(f"| {r['design']}: detection (s) | " + " | ".join(det) + " |")
-        lines.append(f"| {r['design']}: isolation (s) | " + " | ".join(iso) + " |")
+        lines.append(f"| {r['design']}, {r['isolation']}: isolation (s) | " + " | ".join(iso) + " |")
     lines += [
         "",
-        "| design | J_T (m) | max fault-free ‖r‖, selection (m) | max, validation (m) | false-alarm runs | "
+        "| design | isolation | J_T (m) | max fault-free ‖r‖, selection (m) | max, validation (m) | false-alarm runs | "
         "correct isolations | worst detection (s) | worst isolation (s) |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         det = [row["detection_time_s"] for row in r["rows"]]
         iso = [row["isolation_time_s"] for row in r["rows"]]
         lines.append(
-            f"| {r['design']} | {r['threshold_m']:.4g} | {max(r['selection_max_norm_m']):.4g} | "
+            f"| {r['design']} | {r['isolation']} | {r['threshold_m']:.4g} | {max(r['selection_max_norm_m']):.4g} | "
             f"{max(r['validation_max_norm_m'], default=float('nan')):.4g} | "
             f"{r['false_alarm_runs']}/{r['fault_free_runs']} | "
             f"{sum(bool(x['correct']) for x in r['rows'])}/{len(r['rows'])} | "
@@ -154,16 +174,26 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", type=Path, default=Path("scenarios/stuck_open.yaml"))
     p.add_argument("--seeds", type=int, default=20, help="fault-free seeds J_T is chosen from (default 20)")
     p.add_argument("--validation-seeds", type=int, default=10, help="further fault-free seeds (default 10)")
-    p.add_argument("--margin", type=float, default=1.2, help="J_T = margin x max fault-free norm (default 1.2)")
+    p.add_argument("--margin", type=float, default=1.1, help="J_T = margin x max fault-free norm (default 1.1)")
     p.add_argument("--designs", default=",".join(DESIGNS), help=f"comma-separated, from {DESIGNS}")
+    p.add_argument(
+        "--isolations",
+        default="correlation,direction",
+        help="comma-separated isolation rules: correlation (eq. 33, the paper's), direction",
+    )
     p.add_argument("--thrusters", default="1,2,3,4,5,6,7,8")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", type=Path, help="folder for table1.md and table1.json")
     args = p.parse_args(argv)
     designs = [d for d in args.designs.split(",") if d]
-    if bad := [d for d in designs if d not in DESIGNS]:
-        print(f"msr-table1: --designs: unknown {bad}, expected some of {DESIGNS}", file=sys.stderr)
+    if bad := [d for d in designs if d not in DESIGNS] + [
+        x for x in args.isolations.split(",") if x not in ("correlation", "direction")
+    ]:
+        print(
+            f"msr-table1: unknown design or isolation {bad}: designs {DESIGNS}, isolations correlation, direction",
+            file=sys.stderr,
+        )
         return 2
     try:
         thrusters = [int(x) for x in args.thrusters.split(",")]
@@ -181,7 +211,8 @@ def main(argv: list[str] | None = None) -> int:
         flights = list(pool.map(_fly, jobs))
     ff = flights[: args.seeds + args.validation_seeds]
     selection, validation, faults = ff[: args.seeds], ff[args.seeds :], flights[len(ff) :]
-    results = [evaluate_design(d, selection, validation, faults, args.margin) for d in designs]
+    isolations = [x for x in args.isolations.split(",") if x]
+    results = [r for d in designs for r in evaluate_variants(d, isolations, selection, validation, faults, args.margin)]
     meta = {
         "scenario": str(args.scenario),
         "window": base.fdi.window_samples,
@@ -195,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     text = markdown(results, meta)
     print(text)
-    for r in results:
+    for r in results[:: len(isolations)]:
         print(f"\n{r['design']}: {r['threshold_text']}", file=sys.stderr)
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)

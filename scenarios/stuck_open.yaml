@@ -92,3 +92,13 @@ fault:
   type: stuck_open
   onset_s: 1200.0              # the paper, section 3.3
   duration_s: 60.0
+fdi:
+  design: improved             # Remark 1 design (msr_fdi_node/design.py); 'paper' is the paper's own (section 3.2.1)
+  eigenvalues: [-0.50, -0.51, -0.52, -0.53, -0.54, -0.55, -0.56, -0.57, -0.58]  # rad/s; 'paper': all near -0.5 (section 3.2.1); 'improved' starts from them
+  threshold_m: 0.0135          # J_T (eq. 32) for 'improved': 1.1 x the largest armed fault-free |r| over 20 seeds (msr-table1); for 'paper' use 0.0646
+  window_samples: 20           # N of eq. (33)
+  confirmation_samples: 10     # N_c of eq. (34), the paper's section 3.3
+  combination: vote            # majority vote, the paper's section 3.3
+  single_residual: 1
+  min_rate: 0.0                # Remark 3 off, as in the paper's simulations
+  isolation: direction         # 'correlation' is eq. (33); 'direction' matches the fault force direction (authors' later work)

@@ -41,6 +41,10 @@ def test_every_topic_is_recorded_at_its_rate(reference_run) -> None:
     assert set(res) >= {"scenario", "seed", "bag", "fault", "final_relative_position_m", "final_relative_velocity_mps",
                         "wall_s", "sim_s", "real_time_factor"}
     assert res["fault"] == {"thruster": 1, "type": "stuck_open", "onset_s": 1200.0, "end_s": 1260.0, "value": None}
+    fdi = res["fdi"]
+    assert fdi["detected"] and fdi["correct"] and fdi["isolated_thruster"] == 1 and not fdi["false_alarm"]
+    assert 0.0 < fdi["detection_time_s"] <= 1.1 and fdi["detection_time_s"] < fdi["isolation_time_s"] <= 4.0
+    assert fdi["max_fault_free_norm"] < fdi["threshold"] == 0.0135
     n = 14001  # steps 0..14000 of 0.1 s
     with AnyReader([Path(res["bag"])]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
@@ -120,3 +124,23 @@ def test_signals_stop_the_run_and_keep_the_bag(tmp_path: Path, sig: signal.Signa
     assert p.returncode == code
     assert not project_processes(run_dir)
     assert _readable_count(run_dir / "bag") > 50 * 8
+
+
+def test_inprocess_fast_path_gives_the_graphs_fdi_statuses_bit_for_bit(reference_run) -> None:
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from msr_common.scenario import load_scenario
+    from msr_fdi_node.node import status_to_msg
+    from msr_interfaces.msg import FdiStatus
+    from msr_orchestrator.inprocess import run_inprocess
+
+    # the middleware pads its CDR to whole words, rclpy's own serializer does not: compare rclpy's of each
+    recorded = _raw_by_topic(Path(reference_run.json["bag"]))[topics.FDI_STATUS]
+    graph = [serialize_message(deserialize_message(raw, FdiStatus)) for raw in recorded]
+    fast = run_inprocess(load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "stuck_open.yaml"))
+    mine = [serialize_message(status_to_msg(s, k * 100_000_000)) for k, s in enumerate(fast.statuses)]
+    assert len(mine) == len(graph) == 14001
+    mismatches = [k for k, (a, b) in enumerate(zip(mine, graph, strict=True)) if a != b]
+    assert mismatches == []
+    assert fast.result()["detected"] and reference_run.json["final_relative_position_m"] == list(
+        fast.flight.position_lvlh_m[-1])
