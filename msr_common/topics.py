@@ -13,6 +13,8 @@ NAV = "msr_nav"
 GNC = "msr_gnc"
 FDI = "msr_fdi"
 RECORDER = "msr_recorder"
+PLAYER = "msr_player"
+"""Replays a bag: publishes the recorded topics of the nodes it stands for."""
 
 CLOCK = "/clock"
 TRUTH_RELATIVE = "/msr/truth/relative"

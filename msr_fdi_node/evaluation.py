@@ -57,12 +57,12 @@ def evaluate(
     isolation_time = None
     isolated = None
     if first_det is not None and not false_alarm:
-        detection_time = float(t[first_det] - onset)
+        detection_time = round(float(t[first_det] - onset), 9)  # stamps are whole nanoseconds
     if iso.any():
         first_iso = int(np.argmax(iso != 0))
         isolated = int(iso[first_iso])
         if not false_alarm:
-            isolation_time = float(t[first_iso] - onset)
+            isolation_time = round(float(t[first_iso] - onset), 9)
     correct = None if fault is None else (isolated == fault.thruster and not false_alarm)
     return {
         "detected": first_det is not None,

@@ -34,6 +34,7 @@ MODULES = {
     topics.GNC: "msr_gnc_node.gnc_node",
     topics.FDI: "msr_fdi_node.node",
     topics.RECORDER: "msr_orchestrator.recorder",
+    topics.PLAYER: "msr_orchestrator.player",
 }
 STOP_GRACE_S = 3.0
 
@@ -67,6 +68,8 @@ class GraphRun:
     startup_timeout_s: float = 60.0
     stall_timeout_s: float = 10.0
     extra_params: dict[str, dict[str, Any]] = field(default_factory=dict)
+    driver: str = topics.DYNAMICS
+    """The node that owns time: the run is done when it exits 0 at the last step."""
     modules: dict[str, str] = field(default_factory=lambda: dict(MODULES))
     """Python module run for each node (the benchmark swaps in the bare chain)."""
     procs: dict[str, subprocess.Popen[bytes]] = field(default_factory=dict)
@@ -92,11 +95,11 @@ class GraphRun:
         common["run.nodes"] = list(self.nodes)
         doc: dict[str, Any] = {"/**": {"ros__parameters": common}}
         per_node: dict[str, dict[str, Any]] = {
-            topics.DYNAMICS: {"run.speed": float(self.speed), "run.progress_file": str(self.progress_file)},
+            self.driver: {"run.speed": float(self.speed), "run.progress_file": str(self.progress_file)},
             topics.RECORDER: {"run.bag": str(self.bag_dir), "run.compression": self.compression},
         }
         for node in self.nodes:
-            params = {"use_sim_time": node != topics.DYNAMICS}
+            params = {"use_sim_time": node != self.driver}
             params.update(per_node.get(node, {}))
             params.update(self.extra_params.get(node, {}))
             doc[f"/{node}"] = {"ros__parameters": params}
@@ -117,11 +120,7 @@ class GraphRun:
         self.progress_file.unlink(missing_ok=True)
         env = ros_environment(domain_id)
         # The recorder first: it subscribes to everything; the dynamics last, it starts time.
-        order = [
-            topics.RECORDER,
-            *[n for n in self.nodes if n not in (topics.RECORDER, topics.DYNAMICS)],
-            topics.DYNAMICS,
-        ]
+        order = [topics.RECORDER, *[n for n in self.nodes if n not in (topics.RECORDER, self.driver)], self.driver]
         for node in order:
             if node not in self.nodes:
                 continue
@@ -166,7 +165,7 @@ class GraphRun:
                 rc = p.poll()
                 if rc is None:
                     continue
-                if node == topics.DYNAMICS and rc == 0:
+                if node == self.driver and rc == 0:
                     prog = self.read_progress()
                     if prog is None or prog.step != prog.n_steps:
                         raise RunFailureError(node, "exited before the end of the scenario", self.log_tail(node))
@@ -178,10 +177,10 @@ class GraphRun:
             if prog is None:
                 if now - t0 > self.startup_timeout_s:
                     raise RunFailureError(
-                        topics.DYNAMICS,
+                        self.driver,
                         f"the graph did not start within {self.startup_timeout_s:.0f} s "
                         "(publishers and subscribers never all matched)",
-                        self.log_tail(topics.DYNAMICS),
+                        self.log_tail(self.driver),
                     )
             else:
                 if prog.step != last_step:
@@ -190,7 +189,7 @@ class GraphRun:
                         on_progress(prog)
                 elif now - last_change > self.stall_timeout_s:
                     stopped = self._stopped_processes()
-                    node = stopped[0] if stopped else topics.DYNAMICS
+                    node = stopped[0] if stopped else self.driver
                     what = "is stopped" if stopped else "waits"
                     raise RunFailureError(
                         node,

@@ -57,7 +57,10 @@ class RecorderNode(MsrNode):
             raise SystemExit("msr_recorder: parameter run.bag (the bag folder) is required")
         self.bag = BagWriter(bag, compression=str(self._param("run.compression", "none")))
         self.clock_ns = 0
-        self.topics = topics.active_topics(self.graph_nodes)
+        wanted = [w for w in self._param("run.record_topics", []) if w]  # [""]: ROS has no empty array
+        self.topics = (
+            [t for t in topics.TOPICS if t.name in wanted] if wanted else topics.active_topics(self.graph_nodes)
+        )
         self.subs = []
         self.registered = False
         self.failed: str | None = None

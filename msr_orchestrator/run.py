@@ -102,8 +102,10 @@ def _human(res: dict[str, Any]) -> str:
             )
         else:
             lines.append("fdi: no fault declared")
+        ff = d["max_fault_free_norm"]
+        ff_text = "n/a (no armed sample before the onset)" if ff is None else f"{ff:.4g} m"
         lines.append(
-            f"fdi: threshold J_T {d['threshold']:.4g} m; max fault-free |r| {d['max_fault_free_norm']:.4g} m; "
+            f"fdi: threshold J_T {d['threshold']:.4g} m; max fault-free |r| {ff_text}; "
             f"false alarm: {'yes' if d['false_alarm'] else 'no'}"
         )
     lines.append(f"bag: {res['bag']} ({res['messages']} messages on {res['topics']} topics)")

@@ -67,10 +67,14 @@ class MsrNode(Node):
         except ScenarioError as err:
             raise SystemExit(f"{self.get_name()}: invalid parameters: {err}") from None
 
-    def publisher(self, msg_type: Any, topic: str) -> Publisher:
-        """Create a data publisher and remember how many subscribers it must match."""
+    def publisher(self, msg_type: Any, topic: str, stands_for: str | None = None) -> Publisher:
+        """Create a data publisher and remember how many subscribers it must match.
+
+        ``stands_for`` names the graph node whose topic this is when another process publishes it
+        (the bag player); by default it is this node.
+        """
         pub = self.create_publisher(msg_type, topic, qos.DATA)
-        for t in published_by(self.get_name(), self.graph_nodes):
+        for t in published_by(stands_for or self.get_name(), self.graph_nodes):
             if t.name == topic:
                 self._expected.append((pub, expected_subscribers(t, self.graph_nodes)))
         return pub

@@ -1,0 +1,141 @@
+"""``msr-replay BAG``: play a recorded bag back on sim time, or rerun the FDI on it.
+
+Without ``--rerun-fdi`` the bag is published as recorded (for dashboards), paced at ``--speed``
+(default 1). With ``--rerun-fdi`` the recorded FDI status is dropped, a fresh FDI node runs on the
+recorded NAV and command topics with the recorded scenario's parameters and the ``--param``
+overrides (dotted names, e.g. ``fdi.threshold_m=0.02``), and a new bag with every recorded topic
+and the new FDI status is written to ``--out`` (default ``<run>-rerun-<time>``).
+
+Exit codes: 0 success, 1 a failure of a node (named), 2 an invalid bag, parameter or argument.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from datetime import UTC, datetime
+from pathlib import Path
+
+import yaml
+
+from msr_common import topics
+from msr_common.scenario import ScenarioError, apply_overrides, read_scenario_mapping, scenario_from_mapping
+from msr_orchestrator.bag_reader import BagError, topic_counts
+from msr_orchestrator.graph import GraphRun, RunFailureError, RunInterruptedError
+from msr_orchestrator.run import parse_speed
+from msr_orchestrator.summary import run_result
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="msr-replay", description=__doc__.split("\n")[0])
+    p.add_argument("bag", type=Path, help="a bag folder written by msr-run (RUN/bag)")
+    p.add_argument("--rerun-fdi", action="store_true", help="drop the recorded FDI status and run a fresh FDI node")
+    p.add_argument(
+        "--param",
+        dest="params",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a parameter of the rerun (a scenario field by its dotted name)",
+    )
+    p.add_argument("--out", type=Path, help="run folder of the rerun")
+    p.add_argument(
+        "--speed",
+        type=parse_speed,
+        default=None,
+        metavar="max|FACTOR",
+        help="pacing (default 1 for a plain replay, max for --rerun-fdi)",
+    )
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    bag = args.bag
+    scenario_file = bag.parent / "scenario.yaml"
+    try:
+        counts = topic_counts(bag)
+    except BagError as err:
+        print(f"msr-replay: {err}", file=sys.stderr)
+        return 2
+    if args.params and not args.rerun_fdi:
+        print("msr-replay: --param only applies with --rerun-fdi", file=sys.stderr)
+        return 2
+    try:
+        mapping = read_scenario_mapping(scenario_file)
+        scenario = scenario_from_mapping(apply_overrides(mapping, args.params), source=str(scenario_file))
+    except ScenarioError as err:
+        print(f"msr-replay: {err}", file=sys.stderr)
+        return 2
+    speed = (0.0 if args.rerun_fdi else 1.0) if args.speed is None else args.speed
+    if args.rerun_fdi:
+        missing = [t for t in (topics.NAV_SOLUTION, topics.THRUSTER_COMMAND) if t not in counts]
+        if missing:
+            print(f"msr-replay: {bag}: no {', '.join(missing)} recorded, the FDI cannot be rerun", file=sys.stderr)
+            return 2
+        nodes: tuple[str, ...] = (topics.PLAYER, topics.FDI, topics.RECORDER)
+        record = sorted({*counts, topics.FDI_STATUS})
+    else:
+        nodes, record = (topics.PLAYER,), []
+    out = args.out or bag.parent.with_name(
+        f"{bag.parent.name}-{'rerun' if args.rerun_fdi else 'replay'}-{datetime.now(UTC):%Y%m%d-%H%M%S}"
+    )
+    if out.exists() and any(out.iterdir()):
+        print(f"msr-replay: --out {out}: folder exists and is not empty", file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scenario.yaml").write_text(yaml.safe_dump(scenario.model_dump(mode="json"), sort_keys=False))
+    graph = GraphRun(
+        scenario,
+        out,
+        nodes=nodes,
+        speed=speed,
+        driver=topics.PLAYER,
+        extra_params={
+            topics.PLAYER: {
+                "run.bag_in": str(bag.resolve()),
+                "run.drop_topics": [topics.FDI_STATUS] if args.rerun_fdi else [""],
+            },
+            topics.RECORDER: {"run.record_topics": record or [""]},
+        },
+    )
+    try:
+        graph.run()
+    except RunFailureError as err:
+        print(f"msr-replay: failed: node {err.node} {err.reason}\n{err.log_tail}", file=sys.stderr)
+        return 1
+    except RunInterruptedError as err:
+        print(f"msr-replay: {err}", file=sys.stderr)
+        return 128 + err.signum
+    if not args.rerun_fdi:
+        print(f"msr-replay: played {sum(counts.values())} messages of {bag}")
+        return 0
+    res = {
+        "bag": str(graph.bag_dir),
+        "source_bag": str(bag),
+        "params": args.params,
+        **run_result(scenario, graph.bag_dir),
+    }
+    (out / "result.json").write_text(json.dumps(res, indent=2) + "\n")
+    if args.json:
+        print(json.dumps(res))
+    else:
+        f = res.get("fdi", {})
+        det = "not detected" if f.get("detection_time_s") is None else f"detected {f['detection_time_s']:.1f} s"
+        iso = (
+            "not isolated"
+            if f.get("isolation_time_s") is None
+            else (f"thruster {f['isolated_thruster']} isolated {f['isolation_time_s']:.1f} s")
+        )
+        print(
+            f"msr-replay: FDI rerun on {bag} -> {graph.bag_dir}\n"
+            f"fdi: {det} and {iso} after the onset; J_T {f.get('threshold'):.4g} m; "
+            f"false alarm: {'yes' if f.get('false_alarm') else 'no'}"
+        )
+    return 0
+
+
+def cli() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    cli()
