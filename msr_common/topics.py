@@ -26,6 +26,11 @@ THRUSTER_COMMAND = "/msr/gnc/thruster_command"
 WRENCH_COMMAND = "/msr/gnc/wrench"
 FDI_STATUS = "/msr/fdi/status"
 READY = "/msr/ready"
+RECORDER_PROGRESS = "/msr/recorder/progress"
+"""std_msgs/UInt64: /clock messages recorded so far, every RECORDER_REPORT_STEPS; the dynamics
+never runs more than RECORDER_LAG_STEPS ahead of it, so the recorder cannot lose a message."""
+RECORDER_REPORT_STEPS = 20
+RECORDER_LAG_STEPS = 50
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,8 @@
 Step k: publish ``/clock`` = t_k, the truth of t_k and the fault truth; then wait until the
 thruster command stamped t_k has arrived; integrate to t_{k+1}. The FDI is not in the loop (it
 never acts on the flight), so it may trail by up to ``FDI_LAG_STEPS`` steps, which takes it off
-the critical path; the run ends only when its status of the last step has arrived. At
+the critical path; the run ends only when its status of the last step has arrived. The recorder
+may trail by ``RECORDER_LAG_STEPS``, fewer than the topics' history depth, so nothing is lost. At
 ``run.speed`` > 0 the step is also held until the wall clock reaches t_{k+1} / speed.
 Results therefore depend only on the scenario and the seed, never on load.
 """
@@ -14,7 +15,7 @@ import time
 
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray, String, UInt64
 
 from msr_common import topics
 from msr_common.progress import Progress, ProgressWriter
@@ -49,6 +50,9 @@ class DynamicsNode(MsrNode):
         self.fdi_count = 0
         if self.with_fdi:
             self.create_subscription(FdiStatus, topics.FDI_STATUS, self._on_fdi, qos.DATA)
+        self.with_recorder = topics.RECORDER in self.graph_nodes
+        self.recorded_clocks = 0
+        self.create_subscription(UInt64, topics.RECORDER_PROGRESS, self._on_recorded, qos.DATA)
         self.ready_nodes: set[str] = set()
         self.create_subscription(String, topics.READY, self._on_ready, qos.READY)
         self.waiting_for = {n for n in self.graph_nodes if n != topics.DYNAMICS}
@@ -60,6 +64,9 @@ class DynamicsNode(MsrNode):
 
     def _on_fdi(self, _msg: FdiStatus) -> None:
         self.fdi_count += 1
+
+    def _on_recorded(self, msg: UInt64) -> None:
+        self.recorded_clocks = msg.data
 
     def _on_ready(self, msg: String) -> None:
         self.ready_nodes.add(msg.data)
@@ -89,7 +96,11 @@ class DynamicsNode(MsrNode):
     def _step_inputs_here(self) -> bool:
         t_ns = self.k * self.period_ns
         lag = 0 if self.k == self.n_steps else FDI_LAG_STEPS
-        return t_ns in self.commands and (not self.with_fdi or self.fdi_count >= self.k + 1 - lag)
+        return (
+            t_ns in self.commands
+            and (not self.with_fdi or self.fdi_count >= self.k + 1 - lag)
+            and (not self.with_recorder or self.recorded_clocks >= self.k - topics.RECORDER_LAG_STEPS)
+        )
 
     def waiting_on(self) -> str:
         """The topic the lockstep waits for now (for the orchestrator's stall report)."""

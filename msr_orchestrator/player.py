@@ -16,7 +16,7 @@ from itertools import groupby
 from pathlib import Path
 
 from mcap.reader import make_reader
-from std_msgs.msg import String
+from std_msgs.msg import String, UInt64
 
 from msr_common import topics
 from msr_common.progress import Progress, ProgressWriter
@@ -60,6 +60,10 @@ class PlayerNode(MsrNode):
         self.fdi_count = 0
         if self.with_fdi:
             self.create_subscription(FdiStatus, topics.FDI_STATUS, self._on_fdi, qos.DATA)
+        self.with_recorder = topics.RECORDER in self.graph_nodes
+        self.recorded_clocks = 0
+        self.clocks_sent = 0
+        self.create_subscription(UInt64, topics.RECORDER_PROGRESS, self._on_recorded, qos.DATA)
         self.ready_nodes: set[str] = set()
         self.create_subscription(String, topics.READY, lambda m: self.ready_nodes.add(m.data), qos.READY)
         if not self.steps:
@@ -68,6 +72,9 @@ class PlayerNode(MsrNode):
         self.wall0 = 0.0
         self.t0_ns = self.steps[0][0][1]
         self._nav_count = 0
+
+    def _on_recorded(self, msg: UInt64) -> None:
+        self.recorded_clocks = msg.data
 
     def _on_fdi(self, _msg: FdiStatus) -> None:
         self.fdi_count += 1
@@ -87,6 +94,8 @@ class PlayerNode(MsrNode):
             nxt = self.k + 1
             if self.with_fdi and self.fdi_count < self._nav_count - FDI_LAG_STEPS:
                 return
+            if self.with_recorder and self.recorded_clocks < self.clocks_sent - topics.RECORDER_LAG_STEPS:
+                return
             if self.speed > 0 and time.monotonic() < self._due(nxt):
                 return
             yield nxt
@@ -102,6 +111,7 @@ class PlayerNode(MsrNode):
         for k in self._iter_ready():
             self.k = k
             self._nav_count += sum(1 for m in self.steps[k] if m[0] == topics.NAV_SOLUTION)
+            self.clocks_sent += sum(1 for m in self.steps[k] if m[0] == topics.CLOCK)
             self._publish(k)
         if self.k == len(self.steps) - 1 and (not self.with_fdi or self.fdi_count >= self._nav_count):
             self.finished = True

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from rclpy.qos import QoSProfile
+from std_msgs.msg import UInt64
 
 from msr_common import topics
 from msr_orchestrator.bag_writer import BagWriter
@@ -65,6 +66,8 @@ class RecorderNode(MsrNode):
         self.registered = False
         self.failed: str | None = None
         self.last_message = time.monotonic()
+        self.clocks = 0
+        self.progress_pub = self.create_publisher(UInt64, topics.RECORDER_PROGRESS, qos.DATA)
         for t in self.topics:
             self.subs.append(
                 self.create_subscription(
@@ -85,6 +88,7 @@ class RecorderNode(MsrNode):
                 t_ns = sec * 1_000_000_000 + nsec
                 if is_clock:
                     self.clock_ns = t_ns
+                    self.clocks += 1
             else:
                 t_ns = self.clock_ns
             try:
@@ -93,11 +97,15 @@ class RecorderNode(MsrNode):
                 self.failed = f"writing {self.bag.mcap_path}: {err.strerror or err}"
                 self.get_logger().error(f"recording stopped: {self.failed}")
                 self.finished = True
+                return
+            if is_clock and self.clocks % topics.RECORDER_REPORT_STEPS == 0:
+                self.progress_pub.publish(UInt64(data=self.clocks))
 
         return on_message
 
     def matched(self) -> bool:
-        return all(s.get_publisher_count() >= 1 for s in self.subs)
+        """Every recorded topic has its publisher, and the node owning time hears the progress."""
+        return all(s.get_publisher_count() >= 1 for s in self.subs) and self.progress_pub.get_subscription_count() >= 1
 
     def poll(self) -> None:
         if not self.registered and self.matched():

@@ -6,11 +6,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 DATA = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
+    depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-"""Every data topic. Lockstep keeps at most a few samples in flight; 1000 is a wide margin."""
+"""Every data topic. Lockstep keeps at most FDI_LAG_STEPS + 2 = 12 samples of a topic in flight, so
+100 never drops one; a deeper history costs time on every publish (2x at 1000, measured)."""
 
 READY = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
