@@ -21,6 +21,7 @@ Random streams (``msr_common.random_streams.stream``): ``nav.lidar``, ``nav.q_ch
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
 
@@ -49,7 +50,7 @@ class NavModel:
         self._rng_lidar = stream(seed, "nav.lidar")
         self._rng_q_chaser = stream(seed, "nav.q_chaser")
         self._rng_q_target = stream(seed, "nav.q_target")
-        self._fifo: deque[Truth] = deque()
+        self._fifo: deque[NavSample] = deque()
         self._last_t: float | None = None
 
     def _rotation_noise(self, rng: np.random.Generator) -> np.ndarray:
@@ -66,8 +67,23 @@ class NavModel:
         q_target = rotations.multiply(q_il, self._rotation_noise(self._rng_q_target))
         return y_m, q_chaser / np.linalg.norm(q_chaser), q_target / np.linalg.norm(q_target)
 
-    def sample(self, truth: Truth) -> NavSample:
-        """NAV solution published at ``truth.t_s``, measured ``latency_steps`` periods earlier.
+    def placeholder(self, t_s: float) -> NavSample:
+        """The invalid sample published at ``t_s`` while no measurement is old enough yet."""
+        return NavSample(
+            t_s=t_s,
+            measurement_t_s=t_s - self.latency_s,
+            lidar_position_m=np.zeros(3),
+            q_chaser=_IDENTITY.copy(),
+            q_target=_IDENTITY.copy(),
+            valid=False,
+        )
+
+    def ahead(self, truth: Truth) -> NavSample:
+        """The NAV solution measuring ``truth``, to be published ``latency_s`` later.
+
+        The NAV node publishes it as soon as the truth arrives (the lockstep makes that exact, and
+        it lets guidance and control run while the dynamics integrates); :meth:`sample` holds it
+        back in a FIFO instead. Both draw the noise in the same order, so they give the same samples.
 
         Raises
         ------
@@ -80,23 +96,24 @@ class NavModel:
         if not (np.all(np.isfinite(truth.position_lvlh_m)) and np.all(np.isfinite(truth.q_lvlh_body))):
             raise ValueError(f"truth at t={t} holds non-finite position or attitude")
         self._last_t = t
-        self._fifo.append(truth)
-        if len(self._fifo) <= self.latency_steps:
-            return NavSample(
-                t_s=t,
-                measurement_t_s=t - self.latency_s,
-                lidar_position_m=np.zeros(3),
-                q_chaser=_IDENTITY.copy(),
-                q_target=_IDENTITY.copy(),
-                valid=False,
-            )
-        measured = self._fifo.popleft()
-        y_m, q_chaser, q_target = self.measure(measured)
+        y_m, q_chaser, q_target = self.measure(truth)
         return NavSample(
-            t_s=t,
-            measurement_t_s=float(measured.t_s),
+            t_s=t + self.latency_s,
+            measurement_t_s=t,
             lidar_position_m=y_m,
             q_chaser=q_chaser,
             q_target=q_target,
             valid=True,
         )
+
+    def sample(self, truth: Truth) -> NavSample:
+        """NAV solution published at ``truth.t_s``, measured ``latency_steps`` periods earlier.
+
+        Raises
+        ------
+        ValueError : as :meth:`ahead`.
+        """
+        self._fifo.append(self.ahead(truth))
+        if len(self._fifo) <= self.latency_steps:
+            return self.placeholder(float(truth.t_s))
+        return replace(self._fifo.popleft(), t_s=float(truth.t_s))

@@ -1,5 +1,11 @@
 """``msr_nav``: LIDAR position and quaternion estimates from the truth, with noise and latency.
 
+The sample that measures the truth of t_k is published, stamped t_k + latency, as soon as that
+truth arrives (the first ``latency`` samples are invalid placeholders). Nothing downstream reads
+the wall clock, so this is exactly the sample a NAV holding it back would publish at t_k + latency
+(the in-process path does hold it back, and gives the same bytes); in return guidance and control
+compute the next command while the dynamics integrates, which halves the graph's step time.
+
 NAV runs as its own process inside the GNC package: on board it is a separate function of the
 GNC software (its own rate and latency), but it has no model of its own beyond sensor errors,
 so it shares the package, its tests and its parameter conventions with guidance and control.
@@ -13,7 +19,7 @@ from msr_common import topics
 from msr_gnc_node.nav_model import NavModel
 from msr_interfaces.msg import NavSolution
 from msr_ros import qos
-from msr_ros.convert import from_stamp, nav_to_msg, truth_from_msgs
+from msr_ros.convert import from_stamp, nav_to_msg, to_ns, truth_from_msgs
 from msr_ros.runtime import MsrNode, main_for
 
 
@@ -21,6 +27,8 @@ class NavNode(MsrNode):
     def __init__(self) -> None:
         super().__init__(topics.NAV)
         self.model = NavModel(self.scenario, self.scenario.seed)
+        self.period_ns = to_ns(self.scenario.time.control_period_s)
+        self.end_ns = self.scenario.n_steps * self.period_ns
         self.pub = self.publisher(NavSolution, topics.NAV_SOLUTION)
         self.relative: dict[int, Odometry] = {}
         self.target: dict[int, Odometry] = {}
@@ -40,7 +48,12 @@ class NavNode(MsrNode):
     def _emit(self, t_ns: int) -> None:
         if t_ns in self.relative and t_ns in self.target:
             truth = truth_from_msgs(self.relative.pop(t_ns), self.target.pop(t_ns))
-            self.pub.publish(nav_to_msg(self.model.sample(truth)))
+            if t_ns == 0:
+                for k in range(self.model.latency_steps):
+                    self.pub.publish(nav_to_msg(self.model.placeholder(k * self.period_ns / 1e9)))
+            nav = self.model.ahead(truth)
+            if to_ns(nav.t_s) <= self.end_ns:
+                self.pub.publish(nav_to_msg(nav))
 
 
 def main() -> None:

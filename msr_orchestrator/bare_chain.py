@@ -70,6 +70,8 @@ class BareNode(MsrNode):
             # the real nodes hear /clock through their sim-time clock
             self.create_subscription(UInt8MultiArray, topics.CLOCK, lambda _d: None, qos.DATA, raw=True)
         self.n_steps = self.scenario.n_steps
+        # NAV publishes its samples a latency ahead, as the real one does
+        self.ahead = self.scenario.nav_latency_steps if self.role == topics.NAV else 0
         self.ready_nodes: set[str] = set()
         if self.role == topics.DYNAMICS:
             self.create_subscription(String, topics.READY, lambda m: self.ready_nodes.add(m.data), qos.READY)
@@ -81,7 +83,7 @@ class BareNode(MsrNode):
         def on_message(_data: bytes) -> None:
             self.counts[topic] += 1
             if self.role in RELAYS:
-                done = min(self.counts[t] for t in self.ins)
+                done = min(min(self.counts[t] for t in self.ins) + self.ahead, self.n_steps + 1)
                 while self.k + 1 < done:
                     self.k += 1
                     for t in self.outs:
