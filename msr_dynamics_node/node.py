@@ -49,7 +49,8 @@ class DynamicsNode(MsrNode):
         self.with_fdi = topics.FDI in self.graph_nodes
         self.fdi_count = 0
         if self.with_fdi:
-            self.create_subscription(FdiStatus, topics.FDI_STATUS, self._on_fdi, qos.DATA)
+            # only counted: raw, so the status is never decoded here
+            self.create_subscription(FdiStatus, topics.FDI_STATUS, self._on_fdi, qos.DATA, raw=True)
         self.with_recorder = topics.RECORDER in self.graph_nodes
         self.recorded_clocks = 0
         self.create_subscription(UInt64, topics.RECORDER_PROGRESS, self._on_recorded, qos.DATA)
@@ -62,7 +63,7 @@ class DynamicsNode(MsrNode):
     def _on_command(self, msg: ThrusterCommand) -> None:
         self.commands[from_stamp(msg.header.stamp)] = msg
 
-    def _on_fdi(self, _msg: FdiStatus) -> None:
+    def _on_fdi(self, _msg: bytes) -> None:
         self.fdi_count += 1
 
     def _on_recorded(self, msg: UInt64) -> None:

@@ -59,7 +59,7 @@ class PlayerNode(MsrNode):
         self.with_fdi = topics.FDI in self.graph_nodes
         self.fdi_count = 0
         if self.with_fdi:
-            self.create_subscription(FdiStatus, topics.FDI_STATUS, self._on_fdi, qos.DATA)
+            self.create_subscription(FdiStatus, topics.FDI_STATUS, self._on_fdi, qos.DATA, raw=True)
         self.with_recorder = topics.RECORDER in self.graph_nodes
         self.recorded_clocks = 0
         self.clocks_sent = 0
@@ -76,7 +76,7 @@ class PlayerNode(MsrNode):
     def _on_recorded(self, msg: UInt64) -> None:
         self.recorded_clocks = msg.data
 
-    def _on_fdi(self, _msg: FdiStatus) -> None:
+    def _on_fdi(self, _msg: bytes) -> None:
         self.fdi_count += 1
 
     def _publish(self, k: int) -> None:
