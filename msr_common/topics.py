@@ -115,7 +115,7 @@ TOPICS: tuple[Topic, ...] = (
         FDI_STATUS,
         "msr_interfaces/msg/FdiStatus",
         FDI,
-        (DYNAMICS,),
+        (DYNAMICS, PLAYER),  # they count the statuses to keep the FDI in their lockstep
         "10 Hz",
         "residual, norm, threshold, detection, isolation, confirmation, validity",
     ),
