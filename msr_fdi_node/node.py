@@ -10,6 +10,7 @@ never comes (a later command arrived first) is answered NO_COMMAND. The design (
 
 from __future__ import annotations
 
+import time
 from collections import OrderedDict, deque
 
 import numpy as np
@@ -22,6 +23,7 @@ from msr_interfaces.msg import FdiStatus, NavSolution, ThrusterCommand
 from msr_ros import qos
 from msr_ros.convert import command_from_msg, from_stamp, nav_from_msg, stamp, to_ns
 from msr_ros.runtime import MsrNode, main_for
+from msr_ros.timing import TimingLog
 
 COMMAND_HISTORY = 64
 """Commands kept by stamp: NAV latency plus any reordering, in control periods."""
@@ -54,6 +56,7 @@ class FdiNode(MsrNode):
         self.pub = self.publisher(FdiStatus, topics.FDI_STATUS)
         self.commands: OrderedDict[int, ThrusterCommand] = OrderedDict()
         self.pending: deque[NavSample] = deque()
+        self.timing = TimingLog(str(self._param("run.timing_file", "")))
         self.create_subscription(NavSolution, topics.NAV_SOLUTION, self._on_nav, qos.DATA)
         self.create_subscription(ThrusterCommand, topics.THRUSTER_COMMAND, self._on_command, qos.DATA)
 
@@ -75,8 +78,15 @@ class FdiNode(MsrNode):
             if cmd is None and (not self.commands or next(reversed(self.commands)) <= t_m):
                 return  # its command is still on its way
             self.pending.popleft()
+            started = time.time_ns()
             status = self.fdi.step(nav, None if cmd is None else command_from_msg(cmd))
             self.pub.publish(status_to_msg(status, to_ns(nav.t_s)))
+            if self.timing.enabled:
+                self.timing.record(to_ns(nav.t_s), started)
+
+    def close(self) -> None:
+        super().close()
+        self.timing.close()
 
 
 def main() -> None:

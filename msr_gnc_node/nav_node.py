@@ -13,6 +13,8 @@ so it shares the package, its tests and its parameter conventions with guidance 
 
 from __future__ import annotations
 
+import time
+
 from nav_msgs.msg import Odometry
 
 from msr_common import topics
@@ -21,6 +23,7 @@ from msr_interfaces.msg import NavSolution
 from msr_ros import qos
 from msr_ros.convert import from_stamp, nav_to_msg, to_ns, truth_from_msgs
 from msr_ros.runtime import MsrNode, main_for
+from msr_ros.timing import TimingLog
 
 
 class NavNode(MsrNode):
@@ -29,6 +32,7 @@ class NavNode(MsrNode):
         self.model = NavModel(self.scenario, self.scenario.seed)
         self.period_ns = to_ns(self.scenario.time.control_period_s)
         self.end_ns = self.scenario.n_steps * self.period_ns
+        self.timing = TimingLog(str(self._param("run.timing_file", "")))
         self.pub = self.publisher(NavSolution, topics.NAV_SOLUTION)
         self.relative: dict[int, Odometry] = {}
         self.target: dict[int, Odometry] = {}
@@ -53,7 +57,14 @@ class NavNode(MsrNode):
                     self.pub.publish(nav_to_msg(self.model.placeholder(k * self.period_ns / 1e9)))
             nav = self.model.ahead(truth)
             if to_ns(nav.t_s) <= self.end_ns:
+                started = time.time_ns()
                 self.pub.publish(nav_to_msg(nav))
+                if self.timing.enabled:
+                    self.timing.record(to_ns(nav.t_s), started)
+
+    def close(self) -> None:
+        super().close()
+        self.timing.close()
 
 
 def main() -> None:

@@ -16,9 +16,12 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from msr_common import topics
 from msr_common.scenario import load_scenario
 from msr_orchestrator.graph import GraphRun
+from msr_ros.timing import read_timing
 
 BARE = "msr_orchestrator.bare_chain"
 
@@ -45,14 +48,65 @@ def graph_rtf(scenario_path: Path, overrides: list[str], bare: bool, work: Path)
     }
 
 
+def fdi_timing(scenario_path: Path, overrides: list[str], speed: float, work: Path) -> dict[str, float]:
+    """FDI per-sample time and NAV-publish to FDI-publish latency, paced at ``speed``, µs."""
+    s = load_scenario(scenario_path, overrides=overrides)
+    nav_file, fdi_file = work / "nav_timing.txt", work / "fdi_timing.txt"
+    g = GraphRun(
+        s,
+        work / "paced",
+        speed=speed,
+        extra_params={topics.NAV: {"run.timing_file": str(nav_file)}, topics.FDI: {"run.timing_file": str(fdi_file)}},
+    )
+    g.run()
+    nav, fdi = read_timing(nav_file), read_timing(fdi_file)
+    callback = np.array([d for _, d in fdi.values()]) / 1e3
+    latency = np.array([w - nav[t][0] for t, (w, _) in fdi.items() if t in nav]) / 1e3
+    return {
+        "samples": float(len(callback)),
+        "callback_p50_us": float(np.percentile(callback, 50)),
+        "callback_p99_us": float(np.percentile(callback, 99)),
+        "latency_p50_us": float(np.percentile(latency, 50)),
+        "latency_p99_us": float(np.percentile(latency, 99)),
+        "speed": speed,
+        "sim_s": s.time.duration_s,
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="msr-bench", description=__doc__.split("\n")[0])
-    p.add_argument("what", choices=["graph"], help="graph: node graph vs bare message chain")
+    p.add_argument(
+        "what",
+        choices=["graph", "fdi"],
+        help="graph: node graph vs bare message chain; fdi: FDI callback time and NAV-to-FDI latency",
+    )
     p.add_argument("--scenario", type=Path, default=Path("scenarios/stuck_open.yaml"))
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--repeat", type=int, default=1, help="runs of each, the best is kept")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--speed", type=float, default=10.0, help="fdi: pacing factor (default 10)")
     args = p.parse_args(argv)
+    if args.what == "fdi":
+        overrides = args.overrides or ["time.duration_s=300", "fault.onset_s=200"]
+        with tempfile.TemporaryDirectory(prefix="msr-bench-") as tmp:
+            r = fdi_timing(args.scenario, overrides, args.speed, Path(tmp))
+        if args.json:
+            print(json.dumps(r))
+        else:
+            print(
+                f"msr-bench fdi ({platform.machine()}, {args.scenario} {' '.join(overrides)}, "
+                f"paced at {args.speed:g}x, "
+                f"{r['samples']:.0f} samples)"
+            )
+            print(
+                f"  FDI per-sample time (Fdi.step + message + publish): p50 {r['callback_p50_us']:.0f} us, "
+                f"p99 {r['callback_p99_us']:.0f} us"
+            )
+            print(
+                f"  NAV publish -> FDI status publish latency:       p50 {r['latency_p50_us']:.0f} us, "
+                f"p99 {r['latency_p99_us']:.0f} us"
+            )
+        return 0
     with tempfile.TemporaryDirectory(prefix="msr-bench-") as tmp:
         best: dict[str, dict[str, float]] = {}
         for i in range(args.repeat):
