@@ -80,9 +80,10 @@ class FdiNode(MsrNode):
             self.pending.popleft()
             started = time.time_ns()
             status = self.fdi.step(nav, None if cmd is None else command_from_msg(cmd))
+            core = time.time_ns() - started
             self.pub.publish(status_to_msg(status, to_ns(nav.t_s)))
             if self.timing.enabled:
-                self.timing.record(to_ns(nav.t_s), started)
+                self.timing.record(to_ns(nav.t_s), started, core)
 
     def close(self) -> None:
         super().close()

@@ -60,12 +60,15 @@ def fdi_timing(scenario_path: Path, overrides: list[str], speed: float, work: Pa
     )
     g.run()
     nav, fdi = read_timing(nav_file), read_timing(fdi_file)
-    callback = np.array([d for _, d in fdi.values()]) / 1e3
-    latency = np.array([w - nav[t][0] for t, (w, _) in fdi.items() if t in nav]) / 1e3
+    callback = np.array([d for _, d, _ in fdi.values()]) / 1e3
+    core = np.array([c for _, _, c in fdi.values()]) / 1e3
+    latency = np.array([w - nav[t][0] for t, (w, _, _) in fdi.items() if t in nav]) / 1e3
     return {
         "samples": float(len(callback)),
         "callback_p50_us": float(np.percentile(callback, 50)),
         "callback_p99_us": float(np.percentile(callback, 99)),
+        "core_p50_us": float(np.percentile(core, 50)),
+        "core_p99_us": float(np.percentile(core, 99)),
         "latency_p50_us": float(np.percentile(latency, 50)),
         "latency_p99_us": float(np.percentile(latency, 99)),
         "speed": speed,
@@ -97,6 +100,10 @@ def main(argv: list[str] | None = None) -> int:
                 f"msr-bench fdi ({platform.machine()}, {args.scenario} {' '.join(overrides)}, "
                 f"paced at {args.speed:g}x, "
                 f"{r['samples']:.0f} samples)"
+            )
+            print(
+                f"  Fdi.step (the pure core):                         p50 {r['core_p50_us']:.0f} us, "
+                f"p99 {r['core_p99_us']:.0f} us"
             )
             print(
                 f"  FDI per-sample time (Fdi.step + message + publish): p50 {r['callback_p50_us']:.0f} us, "

@@ -144,3 +144,17 @@ def test_inprocess_fast_path_gives_the_graphs_fdi_statuses_bit_for_bit(reference
     assert mismatches == []
     assert fast.result()["detected"] and reference_run.json["final_relative_position_m"] == list(
         fast.flight.position_lvlh_m[-1])
+
+
+def test_a_stalled_node_is_named_by_the_watchdog(tmp_path: Path) -> None:
+    p, run_dir = _start(tmp_path, "--stall-timeout", "2")
+    wait_for_step(run_dir, 100)
+    pid = node_pid(run_dir, "msr_gnc_node.gnc_node")
+    assert pid is not None
+    t0 = time.monotonic()
+    os.kill(pid, signal.SIGSTOP)
+    _, err = p.communicate(timeout=30)
+    assert p.returncode == 1 and "node msr_gnc" in err and "is stopped" in err, err
+    assert time.monotonic() - t0 < 2.0 + 5.0  # the stall timeout, then a clean stop
+    assert not project_processes(run_dir)
+    assert _readable_count(run_dir / "bag") > 100 * 8
