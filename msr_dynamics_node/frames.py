@@ -38,21 +38,6 @@ def _vec3(name: str, value: object) -> Array:
     return a
 
 
-def mean_motion(gm_m3ps2: float, semi_major_axis_m: float) -> float:
-    """Keplerian mean motion ``n = sqrt(GM / a³)``, rad/s.
-
-    Parameters
-    ----------
-    gm_m3ps2 : float
-        Gravitational parameter of the central body, m³/s².
-    semi_major_axis_m : float
-        Semi-major axis (the radius of a circular orbit), m.
-    """
-    if gm_m3ps2 <= 0 or semi_major_axis_m <= 0:
-        raise ValueError(f"mean_motion needs positive GM and semi-major axis, got gm={gm_m3ps2}, a={semi_major_axis_m}")
-    return math.sqrt(gm_m3ps2 / semi_major_axis_m**3)
-
-
 def lvlh_dcm(r_inertial_m: Array, v_inertial_mps: Array) -> Array:
     """Rotation matrix ``R_I_L`` (3, 3) taking LVLH vectors into the inertial frame.
 

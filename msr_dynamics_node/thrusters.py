@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 from scipy.optimize import linprog
 
 from msr_common.scenario import N_THRUSTERS, Fault, FaultType, Scenario, Thrusters
+from msr_common.thruster_layout import wrench_matrix
 
 Array = NDArray[np.float64]
 
@@ -64,8 +65,7 @@ class ThrusterGeometry:
 
         Rows 0-2 are forces (N), rows 3-5 torques about the centre of mass (N m).
         """
-        d = self.directions_body
-        return self.thrust_n * np.vstack((d.T, np.cross(self.positions_body_m, d).T))
+        return wrench_matrix(self.thrust_n, self.positions_body_m, self.directions_body)
 
 
 @dataclass(frozen=True)

@@ -27,10 +27,11 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 from scipy.signal import cont2discrete
 
+from msr_common.cw import mean_motion_radps
 from msr_common.scenario import Scenario
 from msr_fdi_node.eigenstructure import EigenstructureResult, assign_left_eigenstructure, residual_weighting
 from msr_fdi_node.frequency import band_min_sigma, hinf_norm, sigma_batch
-from msr_fdi_node.model import cw_model, pade_augmentation, scenario_mean_motion, thruster_matrix
+from msr_fdi_node.model import cw_model, pade_augmentation, thruster_matrix
 
 Array = NDArray[np.float64]
 
@@ -295,7 +296,7 @@ def _build(
         kind=kind,
         ts_s=ts,
         mass_kg=scenario.chaser.mass_kg,
-        mean_motion_radps=scenario_mean_motion(scenario),
+        mean_motion_radps=mean_motion_radps(scenario),
         thruster_matrix=thruster_matrix(scenario.thrusters.thrust_n, np.array(scenario.thrusters.directions_body)),
         A_obs=Ac,
         B_u=B,
@@ -313,7 +314,7 @@ def _build(
 
 
 def _augmented(scenario: Scenario):
-    A, B, C = cw_model(scenario_mean_motion(scenario), scenario.chaser.mass_kg)
+    A, B, C = cw_model(mean_motion_radps(scenario), scenario.chaser.mass_kg)
     return A, B, C, pade_augmentation(A, B, C, scenario.thrusters.delay.nominal_s)
 
 
@@ -339,7 +340,7 @@ def paper_design(scenario: Scenario, eigenvalues: Array | None = None) -> Design
 
 def plain_design(scenario: Scenario) -> Design:
     """Observer on the 6-state model (29) without Padé augmentation, first six scenario eigenvalues."""
-    A, B, C = cw_model(scenario_mean_motion(scenario), scenario.chaser.mass_kg)
+    A, B, C = cw_model(mean_motion_radps(scenario), scenario.chaser.mass_kg)
     lam = np.asarray(scenario.fdi.eigenvalues[:6], dtype=float)
     return _build(
         "plain",

@@ -12,35 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from msr_common.cw import cw_input_matrix, cw_state_matrix
 from msr_common.rotations import dcm
-from msr_common.scenario import Scenario
 
 Array = NDArray[np.float64]
-
-
-def mean_motion(gm_m3ps2: float, radius_m: float) -> float:
-    """Mean motion n = sqrt(μ / a³) of a circular orbit, eq. (26).
-
-    Parameters
-    ----------
-    gm_m3ps2 : float
-        Gravitational parameter μ of Mars, m³/s².
-    radius_m : float
-        Orbit radius a (equatorial radius plus altitude), m.
-
-    Returns
-    -------
-    n : float
-        Mean motion, rad/s.
-    """
-    if not (gm_m3ps2 > 0 and radius_m > 0):
-        raise ValueError(f"mean_motion needs gm_m3ps2 > 0 and radius_m > 0, got {gm_m3ps2}, {radius_m}")
-    return float(np.sqrt(gm_m3ps2 / radius_m**3))
-
-
-def scenario_mean_motion(scenario: Scenario) -> float:
-    """Mean motion of the scenario's target orbit, rad/s (eq. 26, a = R_eq + altitude)."""
-    return mean_motion(scenario.mars.gm_m3ps2, scenario.mars.equatorial_radius_m + scenario.orbit.altitude_m)
 
 
 def cw_model(n_radps: float, mass_kg: float) -> tuple[Array, Array, Array]:
@@ -68,16 +43,9 @@ def cw_model(n_radps: float, mass_kg: float) -> tuple[Array, Array, Array]:
         raise ValueError(f"cw_model: n_radps must be finite and >= 0, got {n_radps}")
     if not (np.isfinite(mass_kg) and mass_kg > 0):
         raise ValueError(f"cw_model: mass_kg must be finite and > 0, got {mass_kg}")
-    n = n_radps
-    A = np.zeros((6, 6))
-    A[0:3, 3:6] = np.eye(3)
-    A[3, 5] = 2.0 * n
-    A[4, 1] = -(n**2)
-    A[5, 2] = 3.0 * n**2
-    A[5, 3] = -2.0 * n
-    B = np.vstack([np.zeros((3, 3)), np.eye(3)]) / mass_kg
+    B = cw_input_matrix() / mass_kg
     C = np.hstack([np.eye(3), np.zeros((3, 3))])
-    return A, B, C
+    return cw_state_matrix(n_radps), B, C
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msr_common.scenario import Scenario
+from msr_common.thruster_layout import wrench_matrix
 
 Array = NDArray[np.float64]
 
@@ -35,34 +36,12 @@ _FEAS_TOL = 1e-9
 """Tolerance on the normalised bounds and facets, dimensionless."""
 
 
-def thruster_matrix(
-    thrust_n: float, positions_body_m: Sequence[Sequence[float]], directions_body: Sequence[Sequence[float]]
-) -> Array:
-    """Body-frame wrench per unit open rate, ``thrust · [d_i ; r_i × d_i]``.
-
-    Parameters
-    ----------
-    thrust_n : thrust of one fully open thruster, N.
-    positions_body_m : (k, 3) thruster positions r_i, body frame, m (relative to the centre of mass).
-    directions_body : (k, 3) unit thrust directions d_i (force on the chaser), body frame.
-
-    Returns
-    -------
-    (6, k) array: rows 0-2 force, N; rows 3-5 torque, N m.
-    """
-    r = np.asarray(positions_body_m, dtype=float)
-    d = np.asarray(directions_body, dtype=float)
-    if r.ndim != 2 or r.shape[1] != 3 or d.shape != r.shape:
-        raise ValueError(f"positions_body_m {r.shape} and directions_body {d.shape} must both have shape (k, 3)")
-    return float(thrust_n) * np.vstack([d.T, np.cross(r, d).T])
-
-
 class ThrusterAllocator:
     """Body wrench to open rates in [0, 1] (bounded least squares, then minimum fuel).
 
     Parameters
     ----------
-    thrust_n, positions_body_m, directions_body : thruster layout, see :func:`thruster_matrix`.
+    thrust_n, positions_body_m, directions_body : thruster layout, see :func:`msr_common.thruster_layout.wrench_matrix`.
     fuel_weight : λ of the second stage, per unit open rate. λ ≫ 0.01 (the usual rates)
         makes the firing fuel-optimal (min Σu); λ = 0 gives the minimum-norm firing.
     torque_arm_m : length dividing torques to compare them with forces in the least-squares
@@ -79,7 +58,7 @@ class ThrusterAllocator:
     ) -> None:
         if fuel_weight < 0:
             raise ValueError(f"fuel_weight={fuel_weight} must be non-negative")
-        self.matrix = thruster_matrix(thrust_n, positions_body_m, directions_body)
+        self.matrix = wrench_matrix(thrust_n, positions_body_m, directions_body)
         """(6, k) body wrench per unit open rate: force N, torque N m."""
         k = self.matrix.shape[1]
         self.n_thrusters = k

@@ -28,10 +28,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msr_common import rotations
+from msr_common.cw import cw_natural_acceleration, lvlh_rate_lvlh_radps
 from msr_common.scenario import Scenario
 
 from .allocation import ThrusterAllocator
-from .cw_model import cw_natural_acceleration, lvlh_rate_lvlh_radps
 
 Array = NDArray[np.float64]
 

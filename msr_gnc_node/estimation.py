@@ -25,8 +25,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from msr_common import rotations
-
-from .cw_model import cw_discrete
+from msr_common.cw import cw_discrete
 
 Array = NDArray[np.float64]
 

@@ -22,12 +22,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msr_common import rotations
+from msr_common.cw import mean_motion_radps
 from msr_common.samples import NavSample, ThrusterCommand
 from msr_common.scenario import Scenario
 
 from .allocation import ThrusterAllocator
 from .control import Controller
-from .cw_model import mean_motion_radps
 from .estimation import AttitudeEstimator, TranslationEstimator, relative_attitude
 from .guidance import ApproachGuidance
 from .modulator import PulseModulator

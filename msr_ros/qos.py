@@ -10,8 +10,9 @@ DATA = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-"""Every data topic. Lockstep keeps at most FDI_LAG_STEPS + 2 = 12 samples of a topic in flight, so
-100 never drops one; a deeper history costs time on every publish (2x at 1000, measured)."""
+"""Every data topic. The node owning time lets no follower trail by more than RECORDER_LAG_STEPS
+(50) steps, so at most about 52 samples of a topic are ever unacknowledged and 100 never drops
+one; a deeper history costs time on every publish (2x at 1000, measured)."""
 
 READY = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

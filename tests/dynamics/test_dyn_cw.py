@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from msr_common.cw import mean_motion
 from msr_common.scenario import load_scenario
-from msr_dynamics_node import frames
 from msr_dynamics_node.pulses import idle_command
 from msr_dynamics_node.world import World
 
@@ -60,7 +60,7 @@ def run_unperturbed(r0, v0):
         ],
     )
     a = s.mars.equatorial_radius_m + s.orbit.altitude_m
-    n = frames.mean_motion(s.mars.gm_m3ps2, a)
+    n = mean_motion(s.mars.gm_m3ps2, a)
     w = World(s, gravity_gradient=False)
     n_periods = math.ceil(2 * math.pi / n / s.time.control_period_s)
     t, pos = [], []

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from msr_common.cw import mean_motion
 from msr_common.scenario import load_scenario
 from msr_dynamics_node import environment as env
 from msr_dynamics_node import frames
@@ -45,7 +46,7 @@ def test_two_body_differential_is_the_cw_tidal_term(scenario):
     gm = scenario.mars.gm_m3ps2
     r, v = target_state(scenario, 30.0)
     a = np.linalg.norm(r)
-    n = frames.mean_motion(gm, a)
+    n = mean_motion(gm, a)
     R = frames.lvlh_dcm(r, v)
     rhat = r / a
     for axis in range(3):
@@ -60,7 +61,7 @@ def test_j2_differential_matches_gradient_and_estimate(scenario):
     gm, Rm, j2 = m.gm_m3ps2, m.equatorial_radius_m, m.j2
     r, _ = target_state(scenario, 0.0)  # on the equator, along inertial +x
     a = np.linalg.norm(r)
-    n = frames.mean_motion(gm, a)
+    n = mean_motion(gm, a)
     unit = j2 * (Rm / a) ** 2 * n**2 * SEPARATION_M
     for axis, coeff in ((0, 6.0), (1, -1.5), (2, -4.5)):
         d = np.zeros(3)

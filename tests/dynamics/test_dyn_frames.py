@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from msr_common import rotations
+from msr_common.cw import mean_motion
 from msr_common.scenario import load_scenario
 from msr_dynamics_node import frames
 
@@ -29,7 +30,7 @@ def test_circular_orbit_and_mean_motion(scenario):
     assert abs(r @ v) < 1e-6 * a
     h = np.cross(r, v)
     assert math.degrees(math.acos(h[2] / np.linalg.norm(h))) == pytest.approx(scenario.orbit.inclination_deg, abs=1e-12)
-    n = frames.mean_motion(m.gm_m3ps2, a)
+    n = mean_motion(m.gm_m3ps2, a)
     assert n == pytest.approx(8.509e-4, rel=1e-3)  # reference-parameters note
     assert 2 * math.pi / n == pytest.approx(7384.0, abs=2.0)
 
@@ -58,7 +59,7 @@ def test_lvlh_axes_follow_eq_29(scenario):
     q = frames.q_inertial_lvlh(r, v)
     np.testing.assert_allclose(rotations.dcm(q), R, atol=1e-15)
     w = frames.lvlh_angular_velocity(r, v)
-    n = frames.mean_motion(m.gm_m3ps2, np.linalg.norm(r))
+    n = mean_motion(m.gm_m3ps2, np.linalg.norm(r))
     np.testing.assert_allclose(w, [0.0, -n, 0.0], rtol=1e-14, atol=0)
 
 
@@ -75,7 +76,7 @@ def test_relative_state_round_trip_and_rotating_velocity(scenario):
     # a point fixed in LVLH (v_rel = 0) moves inertially with ω × r
     r_c, v_c = frames.lvlh_to_inertial(r_t, v_t, np.array([-20.0, 0, 0]), np.zeros(3))
     R = frames.lvlh_dcm(r_t, v_t)
-    n = frames.mean_motion(m.gm_m3ps2, np.linalg.norm(r_t))
+    n = mean_motion(m.gm_m3ps2, np.linalg.norm(r_t))
     expected = R @ np.cross([0.0, -n, 0.0], [-20.0, 0, 0])  # (0, 0, -20 n) in LVLH
     np.testing.assert_allclose(v_c - v_t, expected, atol=1e-12)
 
@@ -86,4 +87,4 @@ def test_errors_name_the_problem():
     with pytest.raises(ValueError, match=r"shape \(3,\)"):
         frames.lvlh_dcm(np.zeros(2), np.zeros(3))
     with pytest.raises(ValueError, match="positive"):
-        frames.mean_motion(-1.0, 1.0)
+        mean_motion(-1.0, 1.0)

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
+from msr_common.cw import mean_motion_radps
 from msr_common.scenario import load_scenario
 from msr_fdi_node.design import improved_criterion, improved_design, paper_design, plain_design
-from msr_fdi_node.model import cw_model, pade_augmentation, scenario_mean_motion
+from msr_fdi_node.model import cw_model, pade_augmentation
 from msr_fdi_node.residual_generator import ResidualGenerator
 
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "stuck_open.yaml"
@@ -27,7 +28,7 @@ def designs(scenario):
 
 
 def test_model_and_pade_split(scenario):
-    n = scenario_mean_motion(scenario)
+    n = mean_motion_radps(scenario)
     assert n == pytest.approx(np.sqrt(4.282837e13 / (3396200.0 + 500000.0) ** 3), rel=1e-12)
     A, B, C = cw_model(n, 2000.0)
     assert A[3, 5] == pytest.approx(2 * n) and A[4, 1] == pytest.approx(-(n**2))
@@ -61,7 +62,7 @@ def test_tustin_images_of_eigenvalues(designs):
 
 
 def test_wanted_eigenvector_distances_independent(scenario, designs):
-    n = scenario_mean_motion(scenario)
+    n = mean_motion_radps(scenario)
     m, tau0 = scenario.chaser.mass_kg, 0.1
     A0 = np.zeros((9, 9))  # eq. (10) written out by hand
     A0[0, 3] = A0[1, 4] = A0[2, 5] = 1.0
@@ -109,7 +110,7 @@ def test_hinf_norms_against_sweep(designs):
 
 def test_steady_residual_matches_dc_gain(scenario, designs):
     d = designs["paper"]
-    A, B, C = cw_model(scenario_mean_motion(scenario), scenario.chaser.mass_kg)
+    A, B, C = cw_model(mean_motion_radps(scenario), scenario.chaser.mass_kg)
     f = np.array([1.0, -0.5, 0.3])  # N, constant fault force, u = 0
     ts = 0.1
     Phi = expm(np.block([[A, np.eye(6)], [np.zeros((6, 12))]]) * ts)

@@ -25,8 +25,16 @@ def _run(declare_at: float | None, isolate_at: float | None, thruster: int = 3, 
 
 def test_detection_and_isolation_times_are_counted_from_the_onset() -> None:
     r = _run(11.1, 12.3)
-    assert r == {"detected": True, "detection_time_s": 1.1, "isolation_time_s": 2.3, "isolated_thruster": 3,
-                 "correct": True, "false_alarm": False, "threshold": 0.01, "max_fault_free_norm": 0.006}
+    assert r == {
+        "detected": True,
+        "detection_time_s": 1.1,
+        "isolation_time_s": 2.3,
+        "isolated_thruster": 3,
+        "correct": True,
+        "false_alarm": False,
+        "threshold": 0.01,
+        "max_fault_free_norm": 0.006,
+    }
 
 
 def test_wrong_thruster_and_missed_fault() -> None:

@@ -27,8 +27,19 @@ def _check_targets(result: dict, thrusters: list[int]) -> None:
 
 
 def test_two_thrusters_on_a_few_seeds(tmp_path: Path) -> None:
-    out = _table(tmp_path, "--seeds", "2", "--validation-seeds", "1", "--thrusters", "1,6",
-                 "--designs", "improved", "--isolations", "direction")
+    out = _table(
+        tmp_path,
+        "--seeds",
+        "2",
+        "--validation-seeds",
+        "1",
+        "--thrusters",
+        "1,6",
+        "--designs",
+        "improved",
+        "--isolations",
+        "direction",
+    )
     (result,) = out["results"]
     assert result["fault_free_runs"] == 3
     _check_targets(result, [1, 6])

@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from msr_common import rotations
+from msr_common.cw import cw_discrete, mean_motion_radps
 from msr_common.samples import ThrusterCommand, Truth
 from msr_common.scenario import Scenario
-from msr_gnc_node.allocation import thruster_matrix
-from msr_gnc_node.cw_model import cw_discrete, mean_motion_radps
+from msr_common.thruster_layout import wrench_matrix
 
 
 @dataclass
@@ -30,7 +30,7 @@ class SimplePlant:
         self.ts = s.time.control_period_s
         self.n = mean_motion_radps(s)
         self.phi, self.gamma = cw_discrete(self.n, self.ts)
-        self.a = thruster_matrix(s.thrusters.thrust_n, s.thrusters.positions_body_m, s.thrusters.directions_body)
+        self.a = wrench_matrix(s.thrusters.thrust_n, s.thrusters.positions_body_m, s.thrusters.directions_body)
         self.mass = s.chaser.mass_kg
         self.inertia = np.array(s.chaser.inertia_kgm2)
         ini = s.chaser.initial

@@ -9,7 +9,8 @@ import pytest
 from scipy.optimize import linprog, lsq_linear
 
 from msr_common.scenario import load_scenario
-from msr_gnc_node.allocation import ThrusterAllocator, thruster_matrix
+from msr_common.thruster_layout import wrench_matrix
+from msr_gnc_node.allocation import ThrusterAllocator
 
 FAULT_FREE = Path(__file__).resolve().parents[2] / "scenarios" / "fault_free.yaml"
 
@@ -20,10 +21,10 @@ def allocator() -> ThrusterAllocator:
 
 
 def test_matrix_columns_are_thrust_times_direction_and_moment() -> None:
-    a = thruster_matrix(2.0, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    a = wrench_matrix(2.0, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     assert np.allclose(a[:, 0], [0.0, 2.0, 0.0, 0.0, 0.0, 2.0])
     with pytest.raises(ValueError, match=r"shape \(k, 3\)"):
-        thruster_matrix(1.0, [[1.0, 0.0]], [[0.0, 1.0]])
+        wrench_matrix(1.0, [[1.0, 0.0]], [[0.0, 1.0]])
 
 
 def test_feasible_wrenches_are_met_exactly_with_minimum_fuel(allocator: ThrusterAllocator) -> None:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from msr_common import rotations
-from msr_gnc_node.cw_model import cw_discrete
+from msr_common.cw import cw_discrete
 from msr_gnc_node.estimation import AttitudeEstimator, TranslationEstimator
 
 N = 8.509e-4

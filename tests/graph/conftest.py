@@ -35,8 +35,9 @@ def msr_run_command(scenario: str, run_dir: Path, *args: str) -> list[str]:
 
 def run_msr(scenario: str, run_dir: Path, *args: str, timeout: float = 300) -> Finished:
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    p = subprocess.run(msr_run_command(scenario, run_dir, *args), capture_output=True, text=True, timeout=timeout,
-                       env=env)
+    p = subprocess.run(
+        msr_run_command(scenario, run_dir, *args), capture_output=True, text=True, timeout=timeout, env=env
+    )
     return Finished(p.returncode, p.stdout, p.stderr, run_dir)
 
 

@@ -19,8 +19,9 @@ pytestmark = pytest.mark.graph
 
 def _replay(*args: str) -> subprocess.CompletedProcess[str]:
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    return subprocess.run([sys.executable, "-m", "msr_orchestrator.replay", *args], capture_output=True, text=True,
-                          timeout=300, env=env)
+    return subprocess.run(
+        [sys.executable, "-m", "msr_orchestrator.replay", *args], capture_output=True, text=True, timeout=300, env=env
+    )
 
 
 def _statuses(bag: Path) -> tuple[list[bytes], dict[str, int]]:
@@ -30,8 +31,9 @@ def _statuses(bag: Path) -> tuple[list[bytes], dict[str, int]]:
 
 
 def test_rerun_reproduces_and_a_new_threshold_changes_the_fdi(tmp_path: Path) -> None:
-    run = run_msr("stuck_open.yaml", tmp_path / "run", "--set", "time.duration_s=60", "--set", "fault.onset_s=40",
-                  "--json")
+    run = run_msr(
+        "stuck_open.yaml", tmp_path / "run", "--set", "time.duration_s=60", "--set", "fault.onset_s=40", "--json"
+    )
     assert run.returncode == 0, run.stderr
     recorded, counts = _statuses(tmp_path / "run" / "bag")
     same = _replay(str(tmp_path / "run" / "bag"), "--rerun-fdi", "--out", str(tmp_path / "same"), "--json")
@@ -39,8 +41,15 @@ def test_rerun_reproduces_and_a_new_threshold_changes_the_fdi(tmp_path: Path) ->
     rerun, rerun_counts = _statuses(tmp_path / "same" / "bag")
     assert rerun == recorded and len(rerun) == 601
     assert rerun_counts == counts  # every recorded topic is in the new bag, once
-    changed = _replay(str(tmp_path / "run" / "bag"), "--rerun-fdi", "--param", "fdi.threshold_m=0.03",
-                      "--out", str(tmp_path / "changed"), "--json")
+    changed = _replay(
+        str(tmp_path / "run" / "bag"),
+        "--rerun-fdi",
+        "--param",
+        "fdi.threshold_m=0.03",
+        "--out",
+        str(tmp_path / "changed"),
+        "--json",
+    )
     assert changed.returncode == 0, changed.stderr
     assert _statuses(tmp_path / "changed" / "bag")[0] != recorded
     before, after = json.loads(same.stdout)["fdi"], json.loads(changed.stdout)["fdi"]

@@ -11,6 +11,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import msr_run_command, node_pid, project_processes, run_msr, wait_for_step
 from rosbags.highlevel import AnyReader
@@ -38,8 +39,17 @@ def reference_run(tmp_path_factory: pytest.TempPathFactory):
 
 def test_every_topic_is_recorded_at_its_rate(reference_run) -> None:
     res = reference_run.json
-    assert set(res) >= {"scenario", "seed", "bag", "fault", "final_relative_position_m", "final_relative_velocity_mps",
-                        "wall_s", "sim_s", "real_time_factor"}
+    assert set(res) >= {
+        "scenario",
+        "seed",
+        "bag",
+        "fault",
+        "final_relative_position_m",
+        "final_relative_velocity_mps",
+        "wall_s",
+        "sim_s",
+        "real_time_factor",
+    }
     assert res["fault"] == {"thruster": 1, "type": "stuck_open", "onset_s": 1200.0, "end_s": 1260.0, "value": None}
     fdi = res["fdi"]
     assert fdi["detected"] and fdi["correct"] and fdi["isolated_thruster"] == 1 and not fdi["false_alarm"]
@@ -48,8 +58,11 @@ def test_every_topic_is_recorded_at_its_rate(reference_run) -> None:
     n = 14001  # steps 0..14000 of 0.1 s
     with AnyReader([Path(res["bag"])]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        active = sum(reader.deserialize(raw, c.msgtype).active
-                     for c, _, raw in reader.messages() if c.topic == topics.FAULT_TRUTH)
+        active = sum(
+            reader.deserialize(raw, c.msgtype).active
+            for c, _, raw in reader.messages()
+            if c.topic == topics.FAULT_TRUTH
+        )
         stamps = [t for c, t, _ in reader.messages() if c.topic == topics.NAV_SOLUTION]
     expected = {t.name: n for t in topics.TOPICS}
     expected[topics.DELIVERED] = n - 1  # delivered over a period: none before the first one
@@ -84,8 +97,13 @@ def test_invalid_scenario_and_arguments_exit_2(tmp_path: Path) -> None:
 def _start(tmp_path: Path, *args: str) -> tuple[subprocess.Popen[str], Path]:
     run_dir = tmp_path / "run"
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    p = subprocess.Popen(msr_run_command("stuck_open.yaml", run_dir, "--speed", "20", *args), env=env,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        msr_run_command("stuck_open.yaml", run_dir, "--speed", "20", *args),
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     return p, run_dir
 
 
@@ -101,8 +119,11 @@ def test_a_killed_node_ends_the_run_naming_it(tmp_path: Path, victim: str) -> No
     pid = node_pid(run_dir, victim)
     assert pid is not None
     pids = project_processes(run_dir)
-    assert all("ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST" in Path(f"/proc/{q}/environ").read_bytes().decode(
-        errors="replace").split("\0") for q in pids)
+    assert all(
+        "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST"
+        in Path(f"/proc/{q}/environ").read_bytes().decode(errors="replace").split("\0")
+        for q in pids
+    )
     t0 = time.monotonic()
     os.kill(pid, signal.SIGKILL)
     _, err = p.communicate(timeout=30)
@@ -126,24 +147,40 @@ def test_signals_stop_the_run_and_keep_the_bag(tmp_path: Path, sig: signal.Signa
     assert _readable_count(run_dir / "bag") > 50 * 8
 
 
+def _status_bits(m) -> tuple:
+    """Every field of a status as exact bits (NaN included), without the CDR padding bytes, which
+    rclpy's own serializer leaves uninitialised."""
+    floats = np.array([m.residual_norm, m.threshold, *m.residual, *m.correlations], dtype=np.float64)
+    return (
+        m.header.stamp.sec,
+        m.header.stamp.nanosec,
+        floats.tobytes(),
+        bool(m.armed),
+        bool(m.detected),
+        tuple(int(x) for x in m.sigma),
+        int(m.isolated_thruster),
+        bool(m.confirmed),
+        int(m.validity),
+    )
+
+
 def test_inprocess_fast_path_gives_the_graphs_fdi_statuses_bit_for_bit(reference_run) -> None:
-    from rclpy.serialization import deserialize_message, serialize_message
+    from rclpy.serialization import deserialize_message
 
     from msr_common.scenario import load_scenario
     from msr_fdi_node.node import status_to_msg
     from msr_interfaces.msg import FdiStatus
     from msr_orchestrator.inprocess import run_inprocess
 
-    # the middleware pads its CDR to whole words, rclpy's own serializer does not: compare rclpy's of each
     recorded = _raw_by_topic(Path(reference_run.json["bag"]))[topics.FDI_STATUS]
-    graph = [serialize_message(deserialize_message(raw, FdiStatus)) for raw in recorded]
+    graph = [_status_bits(deserialize_message(raw, FdiStatus)) for raw in recorded]
     fast = run_inprocess(load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "stuck_open.yaml"))
-    mine = [serialize_message(status_to_msg(s, k * 100_000_000)) for k, s in enumerate(fast.statuses)]
+    mine = [_status_bits(status_to_msg(s, k * 100_000_000)) for k, s in enumerate(fast.statuses)]
     assert len(mine) == len(graph) == 14001
     mismatches = [k for k, (a, b) in enumerate(zip(mine, graph, strict=True)) if a != b]
     assert mismatches == []
-    assert fast.result()["detected"] and reference_run.json["final_relative_position_m"] == list(
-        fast.flight.position_lvlh_m[-1])
+    assert fast.result() == reference_run.json["fdi"]
+    assert reference_run.json["final_relative_position_m"] == list(fast.flight.position_lvlh_m[-1])
 
 
 def test_a_stalled_node_is_named_by_the_watchdog(tmp_path: Path) -> None:

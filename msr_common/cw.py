@@ -5,10 +5,13 @@ Frame: x along V-bar, y = -H-bar, z along R-bar (towards Mars). State
 
     ẍ = 2n ż,   ÿ = -n² y,   z̈ = 3n² z - 2n ẋ   (+ F/m)
 
-with ``n = sqrt(GM / a³)`` and ``a`` the target orbit radius (eq. 26).
+with ``n = sqrt(GM / a³)`` and ``a`` the target orbit radius (eq. 26). One implementation for the
+dynamics' checks, guidance and control, and the FDI design model.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import scipy.linalg
@@ -24,10 +27,24 @@ def orbit_radius_m(scenario: Scenario) -> float:
     return float(scenario.mars.equatorial_radius_m + scenario.orbit.altitude_m)
 
 
+def mean_motion(gm_m3ps2: float, semi_major_axis_m: float) -> float:
+    """Keplerian mean motion ``n = sqrt(GM / a³)``, rad/s (eq. 26).
+
+    Parameters
+    ----------
+    gm_m3ps2 : float
+        Gravitational parameter of the central body, m³/s².
+    semi_major_axis_m : float
+        Semi-major axis (the radius of a circular orbit), m.
+    """
+    if not (gm_m3ps2 > 0 and semi_major_axis_m > 0):
+        raise ValueError(f"mean_motion needs positive GM and semi-major axis, got gm={gm_m3ps2}, a={semi_major_axis_m}")
+    return math.sqrt(gm_m3ps2 / semi_major_axis_m**3)
+
+
 def mean_motion_radps(scenario: Scenario) -> float:
-    """Orbital rate ``n = sqrt(GM / a³)`` of the target, rad/s (eq. 26)."""
-    a = orbit_radius_m(scenario)
-    return float(np.sqrt(scenario.mars.gm_m3ps2 / a**3))
+    """Orbital rate ``n`` of the scenario's target, rad/s (eq. 26, a = equatorial radius + altitude)."""
+    return mean_motion(scenario.mars.gm_m3ps2, orbit_radius_m(scenario))
 
 
 def lvlh_rate_lvlh_radps(n: float) -> Array:
