@@ -82,10 +82,10 @@ guidance:
   capture_position_lvlh_m: [-1.0, 0.0, 0.0]  # capture 1 m behind the target (chosen)
   closing_speed_far_mps: 0.02  # 2 cm/s at 20 m (reference-parameters note: 1-2 cm/s)
   closing_speed_near_mps: 0.01 # 1 cm/s at capture
-control:
-  translation_bandwidth_radps: 0.05
+control:                       # PD gains, chosen for this project (msr_gnc_node/control.py)
+  translation_bandwidth_radps: 0.05   # 60x the orbital rate, well below the 10 Hz control rate
   translation_damping: 0.9
-  attitude_bandwidth_radps: 0.3
+  attitude_bandwidth_radps: 0.3       # 6x the translation loop, so attitude settles first
   attitude_damping: 0.9
 fault:
   thruster: 6
