@@ -141,8 +141,15 @@ _DESIGN_CACHE: dict[str, Design] = {}
 
 
 def cached_design(scenario: Scenario) -> Design:
-    """``design_from_scenario`` memoised on the scenario's JSON (the improved design takes ~2 s)."""
-    key = scenario.model_dump_json()
+    """``design_from_scenario`` memoised on what the design reads (the improved design takes ~2 s).
+
+    The design depends on the FDI settings, the orbit, the chaser mass, the thrusters and the
+    control period only; seeds, faults and noise levels of a campaign share one design.
+    """
+    s = scenario
+    key = repr((s.fdi.design, tuple(s.fdi.eigenvalues), s.time.control_period_s, s.chaser.mass_kg,
+                s.thrusters.thrust_n, tuple(map(tuple, s.thrusters.directions_body)), s.thrusters.delay,
+                s.mars.gm_m3ps2, s.mars.equatorial_radius_m, s.orbit.altitude_m))
     if key not in _DESIGN_CACHE:
         if len(_DESIGN_CACHE) >= 16:
             _DESIGN_CACHE.pop(next(iter(_DESIGN_CACHE)))

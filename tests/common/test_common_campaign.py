@@ -1,0 +1,111 @@
+"""msr-campaign: one row per run, failures recorded, resumable, aggregates that match the rows."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from msr_orchestrator import campaign
+
+SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "stuck_open.yaml"
+
+
+def _spec(tmp_path: Path, thrusters: str = "[1, 5]", free: int = 1) -> Path:
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(
+        f"base: {SCENARIO}\n"
+        "overrides: [time.duration_s=80]\n"
+        "faults:\n"
+        f"  thrusters: {thrusters}\n"
+        "  kinds: [{type: stuck_open}]\n"
+        "  onsets_s: [50.0]\n"
+        "  duration_s: 20.0\n"
+        "  seeds: {first: 1, count: 1}\n"
+        f"fault_free_seeds: {{first: 101, count: {free}}}\n"
+    )
+    return spec
+
+
+def _rows(out: Path) -> list[dict[str, str]]:
+    with (out / "results.csv").open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_a_small_campaign_writes_one_row_per_run_and_its_aggregates(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    assert campaign.main([str(_spec(tmp_path)), "--out", str(out), "--workers", "2"]) == 0
+    rows = {r["run_id"]: r for r in _rows(out)}
+    assert set(rows) == {"stuck_open-t1-on50-s1", "stuck_open-t5-on50-s1", "fault_free-s101"}
+    for t in (1, 5):
+        r = rows[f"stuck_open-t{t}-on50-s1"]
+        assert r["status"] == "ok" and r["correct"] == "True" and r["isolated_thruster"] == str(t)
+        assert 0.0 < float(r["detection_time_s"]) <= 1.1
+    assert rows["fault_free-s101"]["false_alarm"] == "False" and rows["fault_free-s101"]["correct"] == ""
+    text = (out / "aggregates.md").read_text()
+    assert "| detection rate | 2/2 = 1.000 |" in text and "| false alarms, fault-free runs | 0/1 runs" in text
+    assert (out / "spec.yaml").read_text() == (tmp_path / "spec.yaml").read_text()
+
+
+def test_a_failing_run_is_recorded_and_does_not_stop_the_campaign(tmp_path: Path, monkeypatch) -> None:
+    real = campaign.run_inprocess
+
+    def flaky(scenario):
+        if scenario.fault is not None and scenario.fault.thruster == 5:
+            raise RuntimeError("injected failure")
+        return real(scenario)
+
+    monkeypatch.setattr(campaign, "run_inprocess", flaky)
+    out = tmp_path / "out"
+    assert campaign.main([str(_spec(tmp_path)), "--out", str(out)]) == 0
+    rows = {r["run_id"]: r for r in _rows(out)}
+    assert rows["stuck_open-t5-on50-s1"]["status"] == "failed"
+    assert "injected failure" in rows["stuck_open-t5-on50-s1"]["error"]
+    assert rows["stuck_open-t1-on50-s1"]["status"] == "ok" and len(rows) == 3
+
+
+def test_an_interrupted_campaign_resumes_without_redoing_finished_runs(tmp_path: Path) -> None:
+    spec = _spec(tmp_path, thrusters="[1, 2, 3, 4, 5, 6, 7, 8]", free=2)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "msr_orchestrator.campaign", str(spec), "--out", str(out), "--workers", "2"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    end = time.monotonic() + 120
+    while time.monotonic() < end and (not (out / "results.csv").exists() or len(_rows(out)) < 2):
+        time.sleep(0.2)
+    p.send_signal(signal.SIGINT)
+    p.communicate(timeout=60)
+    assert p.returncode == 130
+    first = {r["run_id"]: r for r in _rows(out)}
+    assert 2 <= len(first) < 10
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=dict(os.environ))
+    assert again.returncode == 0, again.stderr
+    rows = _rows(out)
+    ids = [r["run_id"] for r in rows]
+    assert len(ids) == len(set(ids)) == 10  # every run once: none redone, none missing
+    assert all(rows[i] == r for i, r in enumerate(first.values()))  # the first session's rows untouched
+
+
+@pytest.mark.parametrize(
+    ("text", "named"),
+    [
+        (
+            "base: x.yaml\nfaults: {thrusters: [9], kinds: [{type: stuck_open}], onsets_s: [1], duration_s: 1, "
+            "seeds: {first: 1, count: 1}}\n",
+            "faults.thrusters.0",
+        ),
+        ("base: x.yaml\nfault_free_seeds: {first: 1, count: 0}\n", "fault_free_seeds.count"),
+        ("base: x.yaml\nbogus: 1\nfault_free_seeds: {first: 1, count: 1}\n", "bogus"),
+        ("base: x.yaml\n", "nothing to run"),
+    ],
+)
+def test_invalid_specs_exit_2_naming_the_field(tmp_path: Path, text: str, named: str, capsys) -> None:
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(text)
+    assert campaign.main([str(spec), "--out", str(tmp_path / "out")]) == 2
+    assert named in capsys.readouterr().err
