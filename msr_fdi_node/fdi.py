@@ -284,11 +284,12 @@ class Fdi:
         )
 
     # ---------------------------------------------------------------- step
-    def _rejected(self, t: float, code: Validity) -> FdiStatus:
+    def _status(self, t: float, residual: Array, norm: float, code: Validity, armed: bool) -> FdiStatus:
+        """The status of this sample: its residual and validity, and the latched decision and isolation."""
         return FdiStatus(
             t_s=t,
-            residual=self._nan3.copy(),
-            residual_norm=math.nan,
+            residual=residual.copy(),
+            residual_norm=norm,
             threshold=self.threshold,
             detected=self.detected,
             sigma=self.sigma,
@@ -297,10 +298,13 @@ class Fdi:
             correlations=self.correlations.copy(),
             validity=int(code),
             candidate=self.candidate,
-            armed=self._armed(t) if math.isfinite(t) else False,
+            armed=armed,
             detection_time_s=self.detection_time_s,
             isolation_time_s=self.isolation_time_s,
         )
+
+    def _rejected(self, t: float, code: Validity) -> FdiStatus:
+        return self._status(t, self._nan3, math.nan, code, self._armed(t) if math.isfinite(t) else False)
 
     def _armed(self, t: float) -> bool:
         return self.initialised and t - self.t_init >= self.arming_s - 1e-9
@@ -390,22 +394,7 @@ class Fdi:
                 self.window.push(r, u_thr)
         if self.detected:
             self._isolate(t, R, u_thr)
-        return FdiStatus(
-            t_s=t,
-            residual=r.copy(),
-            residual_norm=norm,
-            threshold=self.threshold,
-            detected=self.detected,
-            sigma=self.sigma,
-            isolated_thruster=self.isolated,
-            confirmed=self.isolated != 0,
-            correlations=self.correlations.copy(),
-            validity=int(code),
-            candidate=self.candidate,
-            armed=armed,
-            detection_time_s=self.detection_time_s,
-            isolation_time_s=self.isolation_time_s,
-        )
+        return self._status(t, r, norm, code, armed)
 
     def _isolate(self, t: float, R: Array, u_thr: Array) -> None:
         rates = self.window.mean_rates()
