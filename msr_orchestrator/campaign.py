@@ -7,6 +7,9 @@ continues where it stopped; a run that raises is recorded as failed with its err
 stop the others. ``DIR/spec.yaml`` and ``DIR/version.txt`` keep what produced the table, and
 ``DIR/aggregates.md`` the detection, false-alarm and isolation statistics.
 
+``--engine local`` (default) runs a process pool on this machine; ``--engine dask`` sends the same
+runs to a dask.distributed cluster, a LocalCluster on 127.0.0.1 unless ``--scheduler`` names one.
+
 Exit codes: 0 done (failed runs included, they are in the table), 2 an invalid spec or argument,
 130 interrupted (the finished rows are kept).
 """
@@ -186,6 +189,64 @@ def _ignore_signals() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
+class LocalEngine:
+    """A fork pool on this machine (the default)."""
+
+    def __init__(self, workers: int) -> None:
+        self.pool = multiprocessing.get_context("fork").Pool(workers, initializer=_ignore_signals)
+
+    def submit(self, base: Path, run: RunSpec) -> AsyncResult[dict[str, Any]]:
+        return self.pool.apply_async(execute, (base, run))
+
+    @staticmethod
+    def done(handle: AsyncResult[dict[str, Any]]) -> bool:
+        return handle.ready()
+
+    @staticmethod
+    def result(handle: AsyncResult[dict[str, Any]]) -> dict[str, Any]:
+        return handle.get()
+
+    def close(self) -> None:
+        # an unfinished run is simply redone next time; the finished ones are on disk already
+        self.pool.terminate()
+        self.pool.join()
+
+
+class DaskEngine:
+    """A dask.distributed cluster: the one at ``scheduler``, or a LocalCluster on 127.0.0.1.
+
+    Workers must reach the same installation and the base scenario's path (a shared file system).
+    """
+
+    def __init__(self, workers: int, scheduler: str | None) -> None:
+        from distributed import Client, LocalCluster
+
+        self.cluster = None
+        if scheduler is None:
+            self.cluster = LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+            )
+            self.client = Client(self.cluster)
+        else:
+            self.client = Client(scheduler)
+
+    def submit(self, base: Path, run: RunSpec) -> Any:
+        return self.client.submit(execute, base, run, key=f"msr-{run.run_id}", pure=False)
+
+    @staticmethod
+    def done(handle: Any) -> bool:
+        return bool(handle.done())
+
+    @staticmethod
+    def result(handle: Any) -> dict[str, Any]:
+        return handle.result()
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
 def read_done(results: Path) -> dict[str, dict[str, str]]:
     if not results.exists():
         return {}
@@ -211,7 +272,7 @@ class _Progress:
         )
 
 
-def run_campaign(spec_path: Path, out: Path, workers: int) -> int:
+def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local", scheduler: str | None = None) -> int:
     spec, base = load_spec(spec_path)
     runs = enumerate_runs(spec)
     for run in runs:  # every run validates before the first one starts
@@ -240,34 +301,32 @@ def run_campaign(spec_path: Path, out: Path, workers: int) -> int:
 
     previous = signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
-    pool = multiprocessing.get_context("fork").Pool(workers, initializer=_ignore_signals)
+    pool = LocalEngine(workers) if engine == "local" else DaskEngine(workers, scheduler)
     try:
         with results.open("a", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=COLUMNS)
             if new_file:
                 writer.writeheader()
             queue = iter(todo)
-            pending: list[AsyncResult[dict[str, Any]]] = []
+            pending: list[Any] = []
             while not interrupted:
                 while len(pending) < 2 * workers and (nxt := next(queue, None)) is not None:
-                    pending.append(pool.apply_async(execute, (base, nxt)))
+                    pending.append(pool.submit(base, nxt))
                 if not pending:
                     break
-                ready = [a for a in pending if a.ready()]
+                ready = [a for a in pending if pool.done(a)]
                 if not ready:
                     time.sleep(0.05)
                     continue
                 for a in ready:
                     pending.remove(a)
-                    row = a.get()
+                    row = pool.result(a)
                     writer.writerow({k: row.get(k) for k in COLUMNS})
                     f.flush()
                     failed += row["status"] != "ok"
                     progress.tick(failed)
     finally:
-        # an interrupted run is simply redone next time; the finished ones are on disk already
-        pool.terminate()
-        pool.join()
+        pool.close()
         signal.signal(signal.SIGINT, previous)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
     print(file=sys.stderr)
@@ -328,7 +387,15 @@ def aggregates_markdown(rows: list[dict[str, str]], planned: int) -> str:
         groups.setdefault(f"type {kind}", []).append(r)
     for r in faulty:
         groups.setdefault(f"thruster {r['thruster']}", []).append(r)
-    for name, rs in groups.items():
+    kinds = ["stuck_open", "stuck_closed", "stuck_at", "loss_of_efficiency"]
+
+    def order(name: str) -> tuple[int, int, str]:  # the same table whatever order the runs ended in
+        what, _, rest = name.partition(" ")
+        if what == "type":
+            return (0, kinds.index(rest.split()[0]), rest)
+        return (1, int(rest), "")
+
+    for name, rs in sorted(groups.items(), key=lambda g: order(g[0])):
         det = [x for r in rs if (x := _f(r["detection_time_s"])) is not None]
         iso = [x for r in rs if (x := _f(r["isolation_time_s"])) is not None and r["correct"] == "True"]
         lines.append(
@@ -342,7 +409,17 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="msr-campaign", description=__doc__.split("\n")[0])
     p.add_argument("spec", type=Path, help="campaign spec YAML (see scenarios/campaigns/)")
     p.add_argument("--out", type=Path, required=True, help="campaign folder (resumed when it exists)")
-    p.add_argument("--engine", choices=["local"], default="local", help="local: a process pool on this machine")
+    p.add_argument(
+        "--engine",
+        choices=["local", "dask"],
+        default="local",
+        help="local: a process pool on this machine; dask: a dask.distributed cluster",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="dask scheduler address (default: a LocalCluster on 127.0.0.1 with --workers workers)",
+    )
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--list", action="store_true", help="print the run ids and exit")
     args = p.parse_args(argv)
@@ -354,7 +431,9 @@ def main(argv: list[str] | None = None) -> int:
             spec, _ = load_spec(args.spec)
             print(json.dumps([r.run_id for r in enumerate_runs(spec)], indent=0))
             return 0
-        return run_campaign(args.spec, args.out, args.workers)
+        if args.scheduler and args.engine != "dask":
+            raise CampaignError("--scheduler needs --engine dask")
+        return run_campaign(args.spec, args.out, args.workers, args.engine, args.scheduler)
     except CampaignError as err:
         print(f"msr-campaign: {err}", file=sys.stderr)
         return 2

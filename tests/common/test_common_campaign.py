@@ -109,3 +109,16 @@ def test_invalid_specs_exit_2_naming_the_field(tmp_path: Path, text: str, named:
     spec.write_text(text)
     assert campaign.main([str(spec), "--out", str(tmp_path / "out")]) == 2
     assert named in capsys.readouterr().err
+
+
+def test_the_dask_engine_on_a_local_cluster_gives_the_local_rows(tmp_path: Path) -> None:
+    spec = _spec(tmp_path)
+    assert campaign.main([str(spec), "--out", str(tmp_path / "local"), "--workers", "2"]) == 0
+    assert campaign.main([str(spec), "--out", str(tmp_path / "dask"), "--engine", "dask", "--workers", "2"]) == 0
+
+    def comparable(out: Path) -> dict[str, dict[str, str]]:
+        return {r["run_id"]: {k: v for k, v in r.items() if k != "wall_s"} for r in _rows(out)}
+
+    local, dask = comparable(tmp_path / "local"), comparable(tmp_path / "dask")
+    assert len(local) == 3 and local == dask  # row for row, every field but the wall time
+    assert (tmp_path / "local" / "aggregates.md").read_text() == (tmp_path / "dask" / "aggregates.md").read_text()
