@@ -54,10 +54,13 @@ COLUMNS = [
     "isolation_time_s",
     "false_alarm",
     "max_fault_free_norm",
+    "max_fault_norm",
     "threshold",
     "sim_s",
     "wall_s",
 ]
+"""``max_fault_free_norm`` (armed, before the onset) and ``max_fault_norm`` (armed, while the fault
+is active) let any other threshold be evaluated from the rows: a threshold sweep without rerunning."""
 
 
 class _Strict(BaseModel):
@@ -173,8 +176,13 @@ def execute(base: Path, run: RunSpec) -> dict[str, Any]:
     t0 = time.monotonic()
     try:
         scenario = load_scenario(base, overrides=list(run.overrides), seed=run.seed)
-        result = run_inprocess(scenario).result()
-        row.update(result, status="ok", error="", sim_s=scenario.time.duration_s)
+        fdi_run = run_inprocess(scenario)
+        row.update(fdi_run.result(), status="ok", error="", sim_s=scenario.time.duration_s)
+        if scenario.fault is not None:
+            a, t = fdi_run.arrays(), fdi_run.flight.t_s
+            active = (t >= scenario.fault.onset_s - 1e-9) & (t < scenario.fault.end_s - 1e-9) & a["armed"]
+            norms = a["residual_norm"][active & np.isfinite(a["residual_norm"])]
+            row["max_fault_norm"] = float(norms.max()) if norms.size else None
     except Exception as err:  # a failed run is data, not the end of the campaign
         row.update(status="failed", error=f"{type(err).__name__}: {err}".replace("\n", " ")[:500])
         traceback.print_exc(file=sys.stderr)
@@ -288,6 +296,13 @@ def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local"
     stored.write_text(spec_text)
     (out / "version.txt").write_text(f"msr-fdi-emulator {version('msr-fdi-emulator')}\n")
     results = out / "results.csv"
+    if results.exists():
+        with results.open(newline="") as f:
+            header = next(csv.reader(f), [])
+        if header != COLUMNS:
+            raise CampaignError(
+                f"{results}: written by another version of msr-campaign (columns differ); choose another --out"
+            )
     done = read_done(results)
     todo = [r for r in runs if r.run_id not in done]
     progress = _Progress(len(runs), len(runs) - len(todo))
@@ -402,7 +417,41 @@ def aggregates_markdown(rows: list[dict[str, str]], planned: int) -> str:
             f"| {name} | {len(rs)} | {len(det)} | {sum(r['correct'] == 'True' for r in rs)} | "
             f"{_stats(det)} | {_stats(iso)} |"
         )
+    lines += roc_lines(faulty, free, hours)
     return "\n".join(lines) + "\n"
+
+
+def roc_lines(faulty: list[dict[str, str]], free: list[dict[str, str]], hours: float) -> list[str]:
+    """Detection rate against false alarms for other thresholds, from the runs' largest norms.
+
+    A fault run is detected at J when its largest armed ‖r‖ while the fault is active reaches J and
+    none before the onset did; a fault-free run raises a false alarm when its largest armed ‖r‖ does.
+    """
+    if (
+        not faulty
+        or not free
+        or any(_f(r.get("max_fault_norm", "")) is None and r["detected"] == "True" for r in faulty)
+    ):
+        return []
+    j_t = float(faulty[0]["threshold"])
+    before = np.array([_f(r["max_fault_free_norm"]) or 0.0 for r in faulty])
+    during = np.array([_f(r.get("max_fault_norm", "")) or 0.0 for r in faulty])
+    ff = np.array([_f(r["max_fault_free_norm"]) or 0.0 for r in free])
+    out = [
+        "",
+        "Threshold sweep (ROC) from the same runs:",
+        "",
+        "| J_T / scenario J_T | J_T (m) | detection rate | false-alarm runs (fault-free) | false alarms per hour |",
+        "|---|---|---|---|---|",
+    ]
+    for factor in (0.5, 0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.5, 2.0, 3.0):
+        j = factor * j_t
+        det = float(np.mean((during >= j) & (before < j)))
+        fa = int(np.sum(ff >= j))
+        out.append(
+            f"| {factor:g} | {j:.4g} | {det:.3f} | {fa}/{ff.size} | {fa / hours if hours else float('nan'):.3f} |"
+        )
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

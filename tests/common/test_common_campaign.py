@@ -50,6 +50,9 @@ def test_a_small_campaign_writes_one_row_per_run_and_its_aggregates(tmp_path: Pa
     assert rows["fault_free-s101"]["false_alarm"] == "False" and rows["fault_free-s101"]["correct"] == ""
     text = (out / "aggregates.md").read_text()
     assert "| detection rate | 2/2 = 1.000 |" in text and "| false alarms, fault-free runs | 0/1 runs" in text
+    # the sweep at the scenario's own J_T agrees with what the FDI did; far above it, nothing is detected
+    assert "| 1 | 0.0135 | 1.000 | 0/1 |" in text
+    assert all(float(r["max_fault_norm"]) > 0.0135 for k, r in rows.items() if k.startswith("stuck_open"))
     assert (out / "spec.yaml").read_text() == (tmp_path / "spec.yaml").read_text()
 
 
@@ -107,6 +110,9 @@ def test_an_interrupted_campaign_resumes_without_redoing_finished_runs(tmp_path:
 def test_invalid_specs_exit_2_naming_the_field(tmp_path: Path, text: str, named: str, capsys) -> None:
     spec = tmp_path / "bad.yaml"
     spec.write_text(text)
+    if named == "nothing to run":
+        (tmp_path / "out").mkdir()
+        (tmp_path / "out" / "results.csv").write_text("run_id,status\n")
     assert campaign.main([str(spec), "--out", str(tmp_path / "out")]) == 2
     assert named in capsys.readouterr().err
 
