@@ -137,14 +137,3 @@ def expected_subscribers(topic: Topic, nodes: tuple[str, ...] | list[str]) -> in
 
 def published_by(node: str, nodes: tuple[str, ...] | list[str]) -> list[Topic]:
     return [t for t in active_topics(nodes) if t.publisher == node]
-
-
-def subscribed_by(node: str, nodes: tuple[str, ...] | list[str]) -> list[Topic]:
-    return [t for t in active_topics(nodes) if node in t.subscribers]
-
-
-def publisher_of(topic_name: str) -> str:
-    for t in TOPICS:
-        if t.name == topic_name:
-            return t.publisher
-    raise KeyError(f"unknown topic {topic_name!r}")

@@ -27,13 +27,6 @@ def messages(bag: str | Path, topic_names: list[str]) -> Iterator[tuple[str, int
         raise BagError(f"{path}: cannot read bag ({type(err).__name__}: {err})") from None
 
 
-def last_message(bag: str | Path, topic: str) -> Any | None:
-    last = None
-    for _, _, msg in messages(bag, [topic]):
-        last = msg
-    return last
-
-
 def topic_counts(bag: str | Path) -> dict[str, int]:
     path = Path(bag)
     try:

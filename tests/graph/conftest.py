@@ -10,8 +10,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "scenarios"
 MODULE_MARKERS = ("msr_dynamics_node.node", "msr_gnc_node.", "msr_fdi_node.node", "msr_orchestrator.recorder")
@@ -79,8 +77,3 @@ def wait_for_step(run_dir: Path, step: int, timeout: float = 60) -> None:
             pass
         time.sleep(0.05)
     raise AssertionError(f"sim time did not reach step {step} within {timeout} s")
-
-
-@pytest.fixture
-def graph_env() -> dict[str, str]:
-    return dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
