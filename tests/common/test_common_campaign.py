@@ -77,12 +77,17 @@ def test_an_interrupted_campaign_resumes_without_redoing_finished_runs(tmp_path:
     spec = _spec(tmp_path, thrusters="[1, 2, 3, 4, 5, 6, 7, 8]", free=2)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "msr_orchestrator.campaign", str(spec), "--out", str(out), "--workers", "2"]
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    end = time.monotonic() + 120
-    while time.monotonic() < end and (not (out / "results.csv").exists() or len(_rows(out)) < 2):
-        time.sleep(0.2)
-    p.send_signal(signal.SIGINT)
-    p.communicate(timeout=60)
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        end = time.monotonic() + 120
+        while time.monotonic() < end and (not (out / "results.csv").exists() or len(_rows(out)) < 2):
+            time.sleep(0.2)
+        p.send_signal(signal.SIGINT)
+        p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:  # a campaign that ignored the interrupt is not left behind
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
     assert p.returncode == 130
     first = {r["run_id"]: r for r in _rows(out)}
     assert 2 <= len(first) < 10
