@@ -29,7 +29,12 @@ from scipy.signal import cont2discrete
 
 from msr_common.cw import mean_motion_radps
 from msr_common.scenario import Scenario
-from msr_fdi_node.eigenstructure import EigenstructureResult, assign_left_eigenstructure, residual_weighting
+from msr_fdi_node.eigenstructure import (
+    EigenstructureResult,
+    assign_left_eigenstructure,
+    match_eigenvalues,
+    residual_weighting,
+)
 from msr_fdi_node.frequency import band_min_sigma, hinf_norm, sigma_batch
 from msr_fdi_node.model import cw_model, pade_augmentation, thruster_matrix
 
@@ -200,11 +205,7 @@ def _tustin(sys: tuple[Array, Array, Array, Array], ts: float) -> tuple[Array, A
 
 
 def _match(expected: Array, computed: Array) -> Array:
-    left = list(computed)
-    out = np.empty(len(expected), dtype=complex)
-    for k, e in enumerate(expected):
-        j = int(np.argmin([abs(c - e) for c in left]))
-        out[k] = left.pop(j)
+    out = match_eigenvalues(expected, computed)
     return out.real if np.max(np.abs(out.imag)) < 1e-9 else out
 
 

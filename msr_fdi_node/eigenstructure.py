@@ -112,7 +112,7 @@ class EigenstructureResult:
     cond_p: float
 
 
-def _match(assigned: Array, computed: Array) -> Array:
+def match_eigenvalues(assigned: Array, computed: Array) -> Array:
     """Reorder ``computed`` eigenvalues to the nearest ``assigned`` ones (greedy, one to one)."""
     left = list(computed)
     out = np.empty(len(assigned), dtype=complex)
@@ -183,7 +183,7 @@ def assign_left_eigenstructure(A0: Array, C: Array, eigenvalues: Array, wanted: 
     P = np.array(rows_l)
     M = np.array(rows_m)
     L = np.linalg.solve(P, M)  # eq. (25)
-    achieved = _match(lam, np.linalg.eigvals(A0 - L @ C))
+    achieved = match_eigenvalues(lam, np.linalg.eigvals(A0 - L @ C))
     if np.max(np.abs(achieved.imag)) < 1e-6 * max(1.0, np.max(np.abs(lam))):
         achieved = achieved.real
     return EigenstructureResult(

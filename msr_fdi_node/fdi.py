@@ -147,9 +147,20 @@ def cached_design(scenario: Scenario) -> Design:
     control period only; seeds, faults and noise levels of a campaign share one design.
     """
     s = scenario
-    key = repr((s.fdi.design, tuple(s.fdi.eigenvalues), s.time.control_period_s, s.chaser.mass_kg,
-                s.thrusters.thrust_n, tuple(map(tuple, s.thrusters.directions_body)), s.thrusters.delay,
-                s.mars.gm_m3ps2, s.mars.equatorial_radius_m, s.orbit.altitude_m))
+    key = repr(
+        (
+            s.fdi.design,
+            tuple(s.fdi.eigenvalues),
+            s.time.control_period_s,
+            s.chaser.mass_kg,
+            s.thrusters.thrust_n,
+            tuple(map(tuple, s.thrusters.directions_body)),
+            s.thrusters.delay,
+            s.mars.gm_m3ps2,
+            s.mars.equatorial_radius_m,
+            s.orbit.altitude_m,
+        )
+    )
     if key not in _DESIGN_CACHE:
         if len(_DESIGN_CACHE) >= 16:
             _DESIGN_CACHE.pop(next(iter(_DESIGN_CACHE)))

@@ -45,29 +45,44 @@ def _arr4(q: Quaternion) -> np.ndarray:
     return np.array([q.x, q.y, q.z, q.w])
 
 
+def _odometry(
+    t_ns: int, frame: str, child: str, position: np.ndarray, q: np.ndarray, linear: np.ndarray, angular: np.ndarray
+) -> Odometry:
+    m = Odometry()
+    m.header.stamp = stamp(t_ns)
+    m.header.frame_id = frame
+    m.child_frame_id = child
+    m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z = (float(c) for c in position)
+    m.pose.pose.orientation = _quat(q)
+    m.twist.twist.linear = _vec(linear)
+    m.twist.twist.angular = _vec(angular)
+    return m
+
+
 def truth_to_msgs(truth: Truth, t_ns: int) -> tuple[Odometry, Odometry]:
     """(relative, target) odometry of one truth record.
 
     Relative: frame ``target_lvlh`` -> ``chaser_body``; ``twist.linear`` is the relative velocity
     in target LVLH (not in the child frame as ROS usually does), ``twist.angular`` the body rate.
     """
-    rel = Odometry()
-    rel.header.stamp = stamp(t_ns)
-    rel.header.frame_id = "target_lvlh"
-    rel.child_frame_id = "chaser_body"
-    p = truth.position_lvlh_m
-    rel.pose.pose.position.x, rel.pose.pose.position.y, rel.pose.pose.position.z = float(p[0]), float(p[1]), float(p[2])
-    rel.pose.pose.orientation = _quat(truth.q_lvlh_body)
-    rel.twist.twist.linear = _vec(truth.velocity_lvlh_mps)
-    rel.twist.twist.angular = _vec(truth.rate_body_radps)
-    tgt = Odometry()
-    tgt.header.stamp = stamp(t_ns)
-    tgt.header.frame_id = "mars_inertial"
-    tgt.child_frame_id = "target_lvlh"
-    p = truth.target_position_inertial_m
-    tgt.pose.pose.position.x, tgt.pose.pose.position.y, tgt.pose.pose.position.z = float(p[0]), float(p[1]), float(p[2])
-    tgt.pose.pose.orientation = _quat(truth.q_inertial_lvlh)
-    tgt.twist.twist.linear = _vec(truth.target_velocity_inertial_mps)
+    rel = _odometry(
+        t_ns,
+        "target_lvlh",
+        "chaser_body",
+        truth.position_lvlh_m,
+        truth.q_lvlh_body,
+        truth.velocity_lvlh_mps,
+        truth.rate_body_radps,
+    )
+    tgt = _odometry(
+        t_ns,
+        "mars_inertial",
+        "target_lvlh",
+        truth.target_position_inertial_m,
+        truth.q_inertial_lvlh,
+        truth.target_velocity_inertial_mps,
+        np.zeros(3),
+    )
     return rel, tgt
 
 
