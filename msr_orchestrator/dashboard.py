@@ -1,0 +1,353 @@
+"""``msr-dashboard``: a live terminal view of a running node graph (``msr-run`` or ``msr-replay``).
+
+Joins the graph's ROS domain (``--domain-id``, or the one domain a running ``msr-run`` /
+``msr-replay`` holds) and shows range and closing speed, ‖r‖ against J_T as a sparkline, the
+detection flag, the isolated thruster, sim time, the real-time factor and the fault truth. Its
+subscriptions are best effort with a short history, so they can never hold back the graph's
+reliable publishers. ``--once`` prints one frame a second after the first FDI status (or the
+first one detected / confirmed, ``--wait-for``) and exits; ``--save`` writes the last frame as SVG or PNG.
+
+Exit codes: 0 success, 1 ``--once`` saw no such status within ``--duration``, 2 bad arguments,
+130 and 143 on SIGINT and SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import rclpy
+from nav_msgs.msg import Odometry
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
+from rich.console import Console, RenderableType
+from rich.live import Live
+from rosgraph_msgs.msg import Clock
+
+from msr_common import topics
+from msr_fdi_node.fdi import Validity
+from msr_interfaces.msg import FaultTruth, FdiStatus, NavSolution
+from msr_orchestrator.domain import LOCK_DIR
+from msr_orchestrator.live_view import FaultView, StatusView, ViewState, leased_domains, render, save_frame
+from msr_ros.convert import FAULT_TYPE_CODES, from_stamp
+from msr_ros.environment import require_localhost, ros_environment
+
+VIEW_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Subscriptions of a live view: a best-effort reader matches the graph's reliable writers but never
+acknowledges, so a slow view loses samples instead of holding back the lockstep."""
+MAX_DOMAIN_ID = 232
+"""Largest ROS_DOMAIN_ID Fast DDS can map to ports on Linux."""
+FRAME_PERIOD_S = 0.25
+SETTLE_S = 1.0
+"""``--once``: wall seconds between the triggering status and the frame, for the real-time factor and the
+sparkline to fill."""
+WAIT_FOR = {
+    "status": "FDI status",
+    "detected": "FDI status with the fault detected",
+    "confirmed": "FDI status with the isolation confirmed",
+}
+"""``--wait-for`` choices and what each waits for."""
+FAULT_KINDS = {code: name for name, code in FAULT_TYPE_CODES.items()}
+
+
+class UsageError(Exception):
+    """A bad argument or a domain that cannot be chosen: exit 2 with this message."""
+
+
+def domain_id_arg(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--domain-id {text!r}: expected an integer 0..{MAX_DOMAIN_ID}") from None
+    if not 0 <= value <= MAX_DOMAIN_ID:
+        raise argparse.ArgumentTypeError(f"--domain-id {value}: expected an integer 0..{MAX_DOMAIN_ID}")
+    return value
+
+
+def resolve_domain(requested: int | None, prog: str) -> int:
+    """``requested``, or the one domain a running msr-run / msr-replay holds (said on stderr)."""
+    if requested is not None:
+        return requested
+    holders = leased_domains()
+    if not holders:
+        raise UsageError(
+            f"no running msr-run or msr-replay found (no domain lease held under {LOCK_DIR}); "
+            "start one first, or pass --domain-id N"
+        )
+    if len(holders) > 1:
+        listing = "; ".join(f"{h.domain_id}: {h.command or f'pid {h.pid}'}" for h in holders)
+        raise UsageError(f"{len(holders)} runs hold a ROS domain ({listing}); choose one with --domain-id N")
+    print(f"{prog}: joining ROS domain {holders[0].domain_id} ({holders[0].command})", file=sys.stderr)
+    return holders[0].domain_id
+
+
+class StopSignal:
+    """Set by SIGINT or SIGTERM; ``exit_code`` is 128 + the signal number."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.signum = 0
+
+    def __call__(self, signum: int, _frame: object) -> None:
+        self.signum = signum
+        self.event.set()
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+
+@contextmanager
+def ros_session(domain_id: int) -> Iterator[StopSignal]:
+    """rclpy on ``domain_id`` with loopback-only discovery; SIGINT/SIGTERM set the yielded signal."""
+    env = ros_environment(domain_id)
+    os.environ.clear()
+    os.environ.update(env)
+    require_localhost()
+    stop = StopSignal()
+    previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        yield stop
+    finally:
+        if rclpy.ok():
+            rclpy.shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def status_view(msg: FdiStatus) -> StatusView:
+    return StatusView(
+        t_s=from_stamp(msg.header.stamp) / 1e9,
+        residual_norm_m=float(msg.residual_norm),
+        threshold_m=float(msg.threshold),
+        armed=bool(msg.armed),
+        detected=bool(msg.detected),
+        sigma=(int(msg.sigma[0]), int(msg.sigma[1]), int(msg.sigma[2])),
+        isolated_thruster=int(msg.isolated_thruster),
+        confirmed=bool(msg.confirmed),
+        validity=_validity_name(int(msg.validity)),
+    )
+
+
+def _validity_name(code: int) -> str:
+    try:
+        return Validity(code).name
+    except ValueError:
+        return f"unknown validity {code}"
+
+
+def fault_view(msg: FaultTruth) -> FaultView:
+    return FaultView(
+        t_s=from_stamp(msg.header.stamp) / 1e9,
+        thruster=int(msg.thruster),
+        kind=FAULT_KINDS.get(int(msg.fault_type), "none"),
+        value=float(msg.value),
+        onset_s=float(msg.onset_s),
+        end_s=float(msg.end_s),
+        active=bool(msg.active),
+    )
+
+
+class DashboardNode(Node):
+    """Feeds a :class:`ViewState` from the graph's topics (wall times from ``time.monotonic``).
+
+    NAV is listened to only until the relative truth is heard (which a graph and its replays
+    always publish): the view then has no use for it, and each message costs CPU the graph shares.
+    """
+
+    def __init__(self, state: ViewState) -> None:
+        super().__init__("msr_dashboard")
+        self.state = state
+        self.create_subscription(Clock, topics.CLOCK, self._on_clock, VIEW_QOS)
+        self.create_subscription(Odometry, topics.TRUTH_RELATIVE, self._on_relative, VIEW_QOS)
+        self.nav_subscription: Subscription | None = self.create_subscription(
+            NavSolution, topics.NAV_SOLUTION, self._on_nav, VIEW_QOS
+        )
+        self.create_subscription(FdiStatus, topics.FDI_STATUS, self._on_status, VIEW_QOS)
+        self.create_subscription(FaultTruth, topics.FAULT_TRUTH, self._on_fault, VIEW_QOS)
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.state.on_clock(from_stamp(msg.clock), time.monotonic())
+
+    def _on_relative(self, msg: Odometry) -> None:
+        p, v = msg.pose.pose.position, msg.twist.twist.linear
+        self.state.on_relative([p.x, p.y, p.z], [v.x, v.y, v.z])
+
+    def drop_unused(self) -> None:
+        """Called between executor turns: stop listening to NAV once the truth is heard."""
+        if self.nav_subscription is not None and self.state.range_source == "truth":
+            self.destroy_subscription(self.nav_subscription)
+            self.nav_subscription = None
+
+    def _on_nav(self, msg: NavSolution) -> None:
+        y = msg.lidar_position_m
+        self.state.on_nav(from_stamp(msg.header.stamp), [y.x, y.y, y.z])
+
+    def _on_status(self, msg: FdiStatus) -> None:
+        self.state.on_status(status_view(msg))
+
+    def _on_fault(self, msg: FaultTruth) -> None:
+        self.state.on_fault(fault_view(msg))
+
+
+def spark_columns_for(width: int) -> int:
+    """Sparkline columns that fit a console ``width`` characters wide (labels and borders aside)."""
+    return max(10, min(200, width - 24))
+
+
+def _triggered(state: ViewState, wait_for: str) -> bool:
+    s = state.status
+    if s is None:
+        return False
+    return wait_for == "status" or (wait_for == "detected" and s.detected) or (wait_for == "confirmed" and s.confirmed)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="msr-dashboard", description=__doc__.split("\n")[0])
+    p.add_argument(
+        "--domain-id",
+        type=domain_id_arg,
+        metavar="N",
+        help="ROS domain of the graph (default: the one a running msr-run / msr-replay holds)",
+    )
+    p.add_argument("--once", action="store_true", help="print one frame after the first FDI status, then exit")
+    p.add_argument(
+        "--wait-for",
+        choices=list(WAIT_FOR),
+        help="with --once: the status that triggers the frame (default 'status': the first one)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="stop after S wall seconds (with --once: give up, exit 1)",
+    )
+    p.add_argument("--width", type=int, metavar="COLUMNS", help="frame width (default: the terminal's)")
+    p.add_argument(
+        "--save",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="PATH",
+        help="write the last frame to PATH, .svg or .png (repeatable)",
+    )
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    prog = "msr-dashboard"
+    args = build_parser().parse_args(argv)
+    try:
+        if args.duration is not None and not args.duration > 0:
+            raise UsageError(f"--duration {args.duration}: expected a positive number of seconds")
+        if args.wait_for is not None and not args.once:
+            raise UsageError("--wait-for only applies with --once")
+        if args.width is not None and not 40 <= args.width <= 1000:
+            raise UsageError(f"--width {args.width}: expected 40..1000 columns")
+        for path in args.save:
+            if path.suffix.lower() not in (".svg", ".png"):
+                raise UsageError(f"--save {path}: expected a .svg or .png file name")
+        domain_id = resolve_domain(args.domain_id, prog)
+    except UsageError as err:
+        print(f"{prog}: {err}", file=sys.stderr)
+        return 2
+    state = ViewState(domain_id)
+    console = Console(width=args.width)
+    columns = spark_columns_for(console.width)
+    end = None if args.duration is None else time.monotonic() + args.duration
+    frame: RenderableType | None = None
+    with ros_session(domain_id) as stop:
+        node = DashboardNode(state)
+        executor = EventsExecutor()
+        executor.add_node(node)
+        try:
+            if args.once:
+                code, frame = _once(node, executor, stop, args.wait_for or "status", end, columns)
+                if frame is not None:
+                    console.print(frame)
+                elif code == 1:
+                    what = WAIT_FOR[args.wait_for or "status"]
+                    print(f"{prog}: no {what} on ROS domain {domain_id} within {args.duration:g} s", file=sys.stderr)
+            else:
+                code, frame = _live(node, executor, stop, end, columns, console)
+        finally:
+            node.destroy_node()
+    if frame is not None:
+        for path in args.save:
+            save_frame(frame, path, console.width)
+            print(f"{prog}: frame written to {path}", file=sys.stderr)
+    return code
+
+
+def _once(
+    node: DashboardNode,
+    executor: EventsExecutor,
+    stop: StopSignal,
+    wait_for: str,
+    end: float | None,
+    columns: int,
+) -> tuple[int, RenderableType | None]:
+    """Spin until the triggering status, then SETTLE_S more; the frame then, or exit 1 at ``end``."""
+    state = node.state
+    triggered_at: float | None = None
+    while not stop.event.is_set():
+        executor.spin_once(timeout_sec=0.05)
+        node.drop_unused()
+        now = time.monotonic()
+        if triggered_at is None and _triggered(state, wait_for):
+            triggered_at = now
+        if triggered_at is not None and now - triggered_at >= SETTLE_S:
+            return 0, render(state, now, columns)
+        if triggered_at is None and end is not None and now >= end:
+            return 1, None
+    return stop.exit_code, None
+
+
+def _live(
+    node: DashboardNode,
+    executor: EventsExecutor,
+    stop: StopSignal,
+    end: float | None,
+    columns: int,
+    console: Console,
+) -> tuple[int, RenderableType]:
+    """Redraw every FRAME_PERIOD_S until stopped or ``end``; returns the exit code and the last frame."""
+    state = node.state
+    frame = render(state, time.monotonic(), columns)
+    next_frame = time.monotonic() + FRAME_PERIOD_S
+    with Live(frame, console=console, auto_refresh=False) as live:
+        while not stop.event.is_set():
+            executor.spin_once(timeout_sec=0.05)
+            node.drop_unused()
+            now = time.monotonic()
+            if now >= next_frame:
+                frame = render(state, now, columns)
+                live.update(frame, refresh=True)
+                next_frame = now + FRAME_PERIOD_S
+            if end is not None and now >= end:
+                return 0, frame
+    return stop.exit_code, frame
+
+
+def cli() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    cli()

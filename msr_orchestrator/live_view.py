@@ -1,0 +1,460 @@
+"""What a live view of the node graph keeps and shows, without ROS: ``msr-dashboard`` feeds it.
+
+:class:`ViewState` is updated with plain values taken from the graph's messages (sim times in
+integer nanoseconds, wall times in seconds of any monotonic clock) and :func:`render` turns it
+into one rich renderable, so a test can build a state from known messages and read the frame
+back as text. :func:`leased_domains` finds the ROS domains that running ``msr-run`` /
+``msr-replay`` commands hold, so a view can join one without being told its id.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+import re
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from rich.console import CONSOLE_SVG_FORMAT, Console, Group, RenderableType
+from rich.panel import Panel
+from rich.table import Table
+from rich.terminal_theme import SVG_EXPORT_THEME
+from rich.text import Text
+
+from msr_orchestrator.domain import LOCK_DIR
+
+Array = NDArray[np.float64]
+NS = 1_000_000_000
+
+RTF_WINDOW_S = 2.0
+"""Wall seconds over which the real-time factor is averaged."""
+NAV_BASELINE_S = 2.0
+"""Sim seconds between the two NAV ranges whose difference gives the closing speed."""
+STALE_S = 2.0
+"""Wall seconds without a /clock after which the view says that sim time stopped."""
+SPARK_BIN_S = 0.5
+"""Sim seconds per sparkline column (the column shows the largest ‖r‖ of its bin)."""
+SPARK_CAPACITY = 400
+"""Sparkline columns kept (200 s of sim time)."""
+SPARK_HEIGHT = 5
+"""Rows of the sparkline; odd, so that J_T (half of full scale) lies in the middle of the middle row."""
+SVG_FORMAT = re.sub(r',\s*url\("[^"]+"\) format\("[^"]+"\)', "", CONSOLE_SVG_FORMAT)
+"""rich's SVG template without its web-font URLs: the file asks for no download (local Fira Code or monospace)."""
+BLOCKS = " ▁▂▃▄▅▆▇█"
+THRESHOLD_MARK = "╌"
+
+
+@dataclass(frozen=True)
+class Holder:
+    """A ROS domain leased by a running command of the project."""
+
+    domain_id: int
+    pid: int
+    command: str
+    """Its command line (``msr-run scenarios/stuck_open.yaml ...``), empty when unreadable."""
+
+
+def leased_domains(lock_dir: Path = LOCK_DIR, proc_locks: Path = Path("/proc/locks")) -> list[Holder]:
+    """Domains whose lease file under ``lock_dir`` is locked right now, by domain id.
+
+    Reads the kernel's lock table (``/proc/locks``: ``N: FLOCK ADVISORY WRITE PID MAJ:MIN:INODE ...``,
+    device numbers in hex) and matches it against the lock files' inodes, without touching a lock.
+    """
+    held: dict[tuple[int, int, int], int] = {}
+    try:
+        lines = proc_locks.read_text().splitlines()
+    except OSError:
+        return []
+    for line in lines:
+        parts = line.split()
+        if len(parts) < 6 or parts[1] != "FLOCK":  # "N: -> FLOCK ..." lines are waiters, not holders
+            continue
+        try:
+            major, minor, inode = parts[5].split(":")
+            held[(int(major, 16), int(minor, 16), int(inode))] = int(parts[4])
+        except ValueError:
+            continue
+    out = []
+    for path in lock_dir.glob("*.lock"):
+        try:
+            domain_id = int(path.stem)
+            st = path.stat()
+        except (ValueError, OSError):
+            continue
+        pid = held.get((os.major(st.st_dev), os.minor(st.st_dev), st.st_ino))
+        if pid is None:
+            continue
+        try:
+            raw = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            args = [a.decode(errors="replace") for a in raw if a]
+            # "python .venv/bin/msr-run SCENARIO ..." -> "msr-run SCENARIO ..."
+            start = next((i for i, a in enumerate(args) if Path(a).name.startswith("msr")), 0)
+            command = " ".join([Path(args[start]).name, *args[start + 1 :]]) if args else ""
+        except OSError:
+            command = ""
+        out.append(Holder(domain_id, pid, command))
+    return sorted(out, key=lambda h: h.domain_id)
+
+
+class RtfEstimator:
+    """Real-time factor: sim time advanced over the last ``window_s`` wall seconds, divided by them.
+
+    Samples older than the window are dropped but for the last one before it (the baseline), so
+    a steady run gives its exact factor, the first seconds use what is there, and a stopped run
+    decays to 0 within the window.
+    """
+
+    def __init__(self, window_s: float = RTF_WINDOW_S) -> None:
+        self.window_s = window_s
+        self._samples: deque[tuple[float, float]] = deque()
+        self._count = 0
+
+    def reset(self) -> None:
+        self._samples.clear()
+        self._count = 0
+
+    def add(self, wall_s: float, sim_s: float) -> None:
+        self._samples.append((wall_s, sim_s))
+        self._count += 1
+
+    def value(self, wall_s: float) -> float | None:
+        """Factor at wall time ``wall_s``; None before two samples."""
+        if self._count < 2:
+            return None
+        while len(self._samples) > 1 and self._samples[1][0] <= wall_s - self.window_s:
+            self._samples.popleft()
+        wall0, sim0 = self._samples[0]
+        span = max(wall_s, self._samples[-1][0]) - wall0
+        if span <= 0:
+            return None
+        return (self._samples[-1][1] - sim0) / span
+
+
+class ResidualHistory:
+    """‖r‖ per sim-time bin for the sparkline: the largest value of each ``bin_s`` bin, and whether armed."""
+
+    def __init__(self, bin_s: float = SPARK_BIN_S, capacity: int = SPARK_CAPACITY) -> None:
+        self.bin_s = bin_s
+        self.capacity = capacity
+        self._bins: dict[int, tuple[float, bool]] = {}
+        self._latest: int | None = None
+
+    def reset(self) -> None:
+        self._bins.clear()
+        self._latest = None
+
+    def add(self, t_s: float, norm_m: float, armed: bool) -> None:
+        """One status at sim time ``t_s`` (s) with ‖r‖ = ``norm_m`` (m); NaN norms are skipped."""
+        if not math.isfinite(norm_m):
+            return
+        b = math.floor(t_s / self.bin_s + 1e-9)
+        if self._latest is not None and b <= self._latest - self.capacity:
+            return
+        old = self._bins.get(b)
+        self._bins[b] = (norm_m, armed) if old is None else (max(old[0], norm_m), old[1] or armed)
+        if self._latest is None or b > self._latest:
+            self._latest = b
+            for stale in [k for k in self._bins if k <= b - self.capacity]:
+                del self._bins[stale]
+
+    def columns(self, n: int) -> list[tuple[float, bool] | None]:
+        """The last ``n`` bins, oldest first (None where no status arrived), ending at the latest."""
+        if self._latest is None:
+            return [None] * n
+        return [self._bins.get(b) for b in range(self._latest - n + 1, self._latest + 1)]
+
+
+@dataclass(frozen=True)
+class StatusView:
+    """One FDI status, as shown (fields of msr_interfaces/FdiStatus)."""
+
+    t_s: float
+    residual_norm_m: float
+    threshold_m: float
+    armed: bool
+    detected: bool
+    sigma: tuple[int, int, int]
+    isolated_thruster: int
+    """1..8, 0 none."""
+    confirmed: bool
+    validity: str
+    """Name of the validity code (``VALID``, ``REJECTED_NONFINITE``, ...)."""
+
+
+@dataclass(frozen=True)
+class FaultView:
+    """The injected fault's truth (fields of msr_interfaces/FaultTruth)."""
+
+    t_s: float
+    thruster: int
+    """1..8, 0 when the scenario has no fault."""
+    kind: str
+    """``stuck_open``, ``stuck_closed``, ``stuck_at``, ``loss_of_efficiency`` or ``none``."""
+    value: float
+    onset_s: float
+    end_s: float
+    active: bool
+
+
+class ViewState:
+    """Everything a frame shows, updated message by message.
+
+    A sim time earlier than the last one seen (a new run or replay on the same domain) starts
+    the state afresh.
+    """
+
+    def __init__(self, domain_id: int) -> None:
+        self.domain_id = domain_id
+        self.rtf = RtfEstimator()
+        self.history = ResidualHistory()
+        self._nav_ranges: deque[tuple[float, float]] = deque()
+        self.reset()
+
+    def reset(self) -> None:
+        self.rtf.reset()
+        self.history.reset()
+        self._nav_ranges.clear()
+        self.sim_time_s: float | None = None
+        self.clock_wall_s: float | None = None
+        """Wall time of the last /clock."""
+        self.clocks = 0
+        self.statuses = 0
+        self.position_lvlh_m: Array | None = None
+        """(3,) chaser relative to the target, LVLH, m (truth, or -y_m from NAV)."""
+        self.range_m: float | None = None
+        self.closing_mps: float | None = None
+        """-d‖p‖/dt, m/s: positive while the chaser closes in."""
+        self.range_source: str | None = None
+        """``truth`` or ``NAV``."""
+        self.status: StatusView | None = None
+        self.detected_since_s: float | None = None
+        """Sim time of the first status with the detection flag set, when the one before it was seen unset."""
+        self._seen_undetected = False
+        self.fault: FaultView | None = None
+
+    def on_clock(self, sim_ns: int, wall_s: float) -> None:
+        """/clock: sim time ``sim_ns`` (ns) received at wall time ``wall_s`` (s)."""
+        t_s = sim_ns / NS
+        if self.sim_time_s is not None and t_s < self.sim_time_s:
+            self.reset()
+        self.sim_time_s = t_s
+        self.clock_wall_s = wall_s
+        self.clocks += 1
+        self.rtf.add(wall_s, t_s)
+
+    def on_relative(self, position_lvlh_m: Array, velocity_lvlh_mps: Array) -> None:
+        """/msr/truth/relative: (3,) position (m) and velocity (m/s) of the chaser in target LVLH."""
+        p = np.asarray(position_lvlh_m, dtype=np.float64)
+        r = float(np.linalg.norm(p))
+        self.position_lvlh_m = p
+        self.range_m = r
+        self.closing_mps = -float(p @ np.asarray(velocity_lvlh_mps, dtype=np.float64)) / r if r > 0 else 0.0
+        self.range_source = "truth"
+
+    def on_nav(self, t_ns: int, lidar_position_m: Array) -> None:
+        """/msr/nav/solution: y_m (3,), the target relative to the chaser (m); used when no truth is heard."""
+        if self.range_source == "truth":
+            return
+        t_s = t_ns / NS
+        p = -np.asarray(lidar_position_m, dtype=np.float64)
+        r = float(np.linalg.norm(p))
+        self._nav_ranges.append((t_s, r))
+        while len(self._nav_ranges) > 1 and self._nav_ranges[1][0] <= t_s - NAV_BASELINE_S:
+            self._nav_ranges.popleft()
+        t0, r0 = self._nav_ranges[0]
+        self.position_lvlh_m = p
+        self.range_m = r
+        self.closing_mps = (r0 - r) / (t_s - t0) if t_s > t0 else None
+        self.range_source = "NAV"
+
+    def on_status(self, status: StatusView) -> None:
+        self.statuses += 1
+        self.status = status
+        self.history.add(status.t_s, status.residual_norm_m, status.armed)
+        if not status.detected:
+            self._seen_undetected = True
+        elif self.detected_since_s is None and self._seen_undetected:
+            self.detected_since_s = status.t_s
+
+    def on_fault(self, fault: FaultView) -> None:
+        self.fault = fault
+
+
+def spark_rows(columns: list[tuple[float, bool] | None], threshold_m: float, height: int = SPARK_HEIGHT) -> list[Text]:
+    """Sparkline of ``columns`` ((‖r‖ m, armed) or None), ``height`` rows, top row first.
+
+    Full scale is 2 J_T, so J_T lies in the middle of the middle row, where a dashed line marks it
+    behind the bars; a column at or above J_T is red, an armed one below it green, one from before
+    the test was armed grey. Values above full scale are clipped to a full bar.
+    """
+    top = 2.0 * threshold_m
+    levels = 8 * height
+    mid = height // 2
+    rows = [Text() for _ in range(height)]
+    for col in columns:
+        if col is None or top <= 0:
+            n, style = 0, "grey50"
+        else:
+            value, armed = col
+            n = min(levels, max(0, round(value / top * levels)))
+            if value > 0 and n == 0:
+                n = 1  # a non-zero residual is never invisible
+            style = "bold red" if value >= threshold_m else ("green" if armed else "grey50")
+        for j in range(height):  # j = 0 is the bottom row
+            fill = min(8, max(0, n - 8 * j))
+            row = rows[height - 1 - j]
+            if fill == 0 and j == mid:
+                row.append(THRESHOLD_MARK, style="yellow")
+            else:
+                row.append(BLOCKS[fill], style=style)
+    return rows
+
+
+def _fmt(value: float | None, spec: str, unit: str = "") -> str:
+    return "—" if value is None or not math.isfinite(value) else f"{value:{spec}}{unit}"
+
+
+def render(state: ViewState, wall_s: float, spark_columns: int = 60) -> RenderableType:
+    """One frame of the dashboard for ``state`` at wall time ``wall_s`` (s, same clock as the updates)."""
+    grid = Table.grid(padding=(0, 2))
+    grid.add_column(style="bold cyan", no_wrap=True)
+    grid.add_column(no_wrap=True)
+    grid.add_column(style="bold cyan", no_wrap=True)
+    grid.add_column(no_wrap=True)
+
+    rtf = state.rtf.value(wall_s)
+    sim = Text(_fmt(state.sim_time_s, ".1f", " s"))
+    if state.clock_wall_s is None:
+        sim = Text(f"waiting for /clock on ROS domain {state.domain_id}", style="yellow")
+    elif wall_s - state.clock_wall_s > STALE_S:
+        sim.append(f"  (no /clock for {wall_s - state.clock_wall_s:.0f} s)", style="yellow")
+    grid.add_row("sim time", sim, "real-time factor", _fmt(rtf, ".1f", "×"))
+
+    source = f" ({state.range_source})" if state.range_source else ""
+    closing = _fmt(state.closing_mps, "+.4f", " m/s")
+    grid.add_row("range", _fmt(state.range_m, ".3f", " m") + source, "closing speed", closing)
+    if state.position_lvlh_m is not None:
+        p = state.position_lvlh_m
+        grid.add_row("position (LVLH)", f"[{p[0]:+.3f}, {p[1]:+.3f}, {p[2]:+.3f}] m", "", "")
+
+    s = state.status
+    if s is None:
+        grid.add_row("FDI", Text("no status yet", style="yellow"), "", "")
+    else:
+        if s.detected:
+            since = "" if state.detected_since_s is None else f" (since {state.detected_since_s:.1f} s)"
+            flag = Text(f"● FAULT DETECTED{since}", style="bold red")
+        else:
+            flag = Text("○ no fault detected", style="green")
+        flag.append("" if s.armed else "  (not armed yet)", style="grey50")
+        ratio = s.residual_norm_m / s.threshold_m if s.threshold_m > 0 else math.nan
+        norm = Text(f"‖r‖ {_fmt(s.residual_norm_m, '.4f', ' m')}")
+        norm.append(f" = {_fmt(ratio, '.2f')} J_T", style="bold red" if ratio >= 1 else "")
+        grid.add_row("FDI", flag, "J_T", f"{s.threshold_m:.4f} m")
+        grid.add_row("residual", norm, "validity", Text(s.validity, style="" if s.validity == "VALID" else "yellow"))
+        sigma = ", ".join(str(x) for x in s.sigma)
+        if s.isolated_thruster:
+            iso = Text(f"thruster {s.isolated_thruster} ", style="bold red")
+            iso.append("confirmed" if s.confirmed else "not confirmed", style="bold" if s.confirmed else "yellow")
+        else:
+            iso = Text("none", style="green")
+        grid.add_row("isolated", iso, "σ (per residual)", f"({sigma})")
+
+    f = state.fault
+    if f is not None:
+        if f.thruster == 0:
+            truth = Text("no fault in this scenario", style="green")
+        else:
+            value = f" {f.value:g}" if f.kind in ("stuck_at", "loss_of_efficiency") else ""
+            truth = Text(f"thruster {f.thruster} {f.kind}{value}, {f.onset_s:.1f}–{f.end_s:.1f} s: ")
+            truth.append("ACTIVE" if f.active else "inactive", style="bold red" if f.active else "green")
+        grid.add_row("fault truth", truth, "", "")
+
+    parts: list[RenderableType] = [grid]
+    if s is not None:
+        rows = spark_rows(state.history.columns(spark_columns), s.threshold_m)
+        height = len(rows)
+        labels = {0: f" 2 J_T {2 * s.threshold_m:.4f} m", height // 2: " J_T", height - 1: " 0"}
+        spark = Table.grid(padding=(0, 0))
+        spark.add_column(no_wrap=True)
+        spark.add_column(no_wrap=True, style="grey70")
+        for i, row in enumerate(rows):
+            spark.add_row(row, labels.get(i, ""))
+        span = spark_columns * state.history.bin_s
+        title = f"‖r‖ against J_T, last {span:.0f} s of sim time (largest per {state.history.bin_s:g} s)"
+        parts += [
+            Text(""),
+            Text(title, style="bold cyan"),
+            spark,
+        ]
+    footer = f"{state.clocks} /clock, {state.statuses} FDI statuses received"
+    return Panel(
+        Group(*parts),
+        title=f"[bold]MSR rendezvous FDI[/bold] · ROS domain {state.domain_id}",
+        subtitle=footer,
+        expand=False,
+    )
+
+
+def save_frame(frame: RenderableType, path: Path, width: int) -> None:
+    """Write ``frame`` rendered ``width`` columns wide to ``path``: ``.svg`` (rich) or ``.png`` (matplotlib).
+
+    The PNG draws each character in DejaVu Sans Mono on the colours of rich's SVG theme, and the
+    block elements of the sparkline as filled rectangles, so both files look alike.
+    """
+    console = Console(record=True, width=width, file=io.StringIO(), color_system="truecolor", force_terminal=True)
+    if path.suffix.lower() == ".svg":
+        console.print(frame)
+        console.save_svg(str(path), title="msr-dashboard", theme=SVG_EXPORT_THEME, code_format=SVG_FORMAT)
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    lines = console.render_lines(frame, console.options, pad=False)
+    theme = SVG_EXPORT_THEME
+    n_cols = max(sum(len(seg.text) for seg in line) for line in lines)
+    font_pt, margin = 11.0, 1.0
+    cell_w, cell_h = 0.602 * font_pt, 1.17 * font_pt  # points; DejaVu Sans Mono advances 0.602 em
+    fig_w, fig_h = (n_cols + 2 * margin) * cell_w, (len(lines) + 2 * margin) * cell_h
+    fig = plt.figure(figsize=(fig_w / 72, fig_h / 72), dpi=144)
+    ax = fig.add_axes((0, 0, 1, 1))
+    ax.set_xlim(0, fig_w)
+    ax.set_ylim(fig_h, 0)
+    ax.set_axis_off()
+    fig.patch.set_facecolor(tuple(c / 255 for c in theme.background_color))
+    for row, line in enumerate(lines):
+        col = 0
+        y = (row + margin) * cell_h
+        for seg in line:
+            style = seg.style
+            fg = style.color.get_truecolor(theme) if style and style.color else theme.foreground_color
+            rgb = tuple(c / 255 for c in fg)
+            bold = bool(style and style.bold)
+            for ch in seg.text:
+                x = (col + margin) * cell_w
+                level = BLOCKS.find(ch)
+                if level > 0:
+                    h = cell_h * level / 8
+                    ax.add_patch(Rectangle((x, y + cell_h - h), cell_w, h, color=rgb, linewidth=0))
+                elif not ch.isspace():
+                    ax.text(
+                        x,
+                        y + cell_h * 0.5,
+                        ch,
+                        color=rgb,
+                        fontsize=font_pt,
+                        family="DejaVu Sans Mono",
+                        weight="bold" if bold else "normal",
+                        va="center_baseline",
+                        ha="left",
+                    )
+                col += 1
+    fig.savefig(path, facecolor=fig.get_facecolor())
+    plt.close(fig)

@@ -1,0 +1,571 @@
+"""The report of one recorded run: figures in the manner of the paper's Fig. 3 and a markdown summary.
+
+Every number and curve comes from the bag's messages (read with :mod:`msr_orchestrator.bag_reader`);
+the detection and isolation figures are those of :func:`msr_fdi_node.evaluation.evaluate` on the
+recorded FDI statuses and the recorded fault truth, the function ``msr-run`` writes ``result.json``
+with, so the two agree (and the report says whether they do). ``scenario.yaml`` beside the bag, when
+there is one, adds the scenario's name, seed and FDI settings (the confirmation window N_c).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from numpy.typing import NDArray
+
+from msr_common import rotations, topics
+from msr_common.scenario import Fault, FaultType, Scenario, ScenarioError, load_scenario
+from msr_fdi_node.evaluation import evaluate
+from msr_gnc_node.estimation import relative_attitude
+from msr_orchestrator.bag_reader import PartialBagWarning, messages
+from msr_orchestrator.report import ReportError
+from msr_orchestrator.report.figures import (
+    CONFIRMATION_COLOR,
+    ONSET_COLOR,
+    THRESHOLD_COLOR,
+    mark_onset,
+    new_figure,
+    save,
+    styled,
+)
+
+NS = 1_000_000_000
+Array = NDArray[np.float64]
+
+REPORT_TOPICS = [
+    topics.TRUTH_RELATIVE,
+    topics.FAULT_TRUTH,
+    topics.DELIVERED,
+    topics.NAV_SOLUTION,
+    topics.THRUSTER_COMMAND,
+    topics.WRENCH_COMMAND,
+    topics.FDI_STATUS,
+]
+
+
+@dataclass
+class BagData:
+    """What the report reads from a bag; times are log times (sim time), s; K_* samples per topic."""
+
+    bag: Path
+    messages: int
+    damage: str | None
+    """What :mod:`msr_orchestrator.bag_reader` found wrong with a damaged bag it read in part, None if whole."""
+    fault: Fault | None
+    """The recorded fault truth (``/msr/fault/truth``), None for a fault-free run."""
+    truth_t: Array
+    position_m: Array
+    """(K_truth, 3) chaser relative to the target, LVLH."""
+    fdi_t: Array
+    residual_norm: Array
+    """(K_fdi,) ‖r(k)‖, m (NaN for rejected samples)."""
+    threshold: Array
+    armed: NDArray[np.bool_]
+    detected: NDArray[np.bool_]
+    sigma: NDArray[np.int64]
+    """(K_fdi, 3) σ_j(k), 0 before isolation starts."""
+    isolated: NDArray[np.int64]
+    """(K_fdi,) confirmed thruster (latched), 0 none."""
+    correlations: Array
+    """(K_fdi, 8) the isolation scores of each thruster."""
+    command_t: Array
+    open_rates: Array
+    """(K_cmd, 8) commanded open rates u_thr,i in [0, 1]."""
+    delivered_t: Array
+    delivered: Array
+    """(K_del, 8) mean thrust fraction delivered over the period ending at ``delivered_t``."""
+    wrench_t: Array
+    force_n: Array
+    """(K_wrench, 3) force asked by the controller, body frame, N."""
+    torque_nm: Array
+    nav_t: Array
+    """(K_nav_valid,) measurement instants of the valid NAV samples, s."""
+    nav_position_error_m: Array
+    """(K_nav_valid, 3) NAV position (-y_m) minus the truth at the measurement instant, LVLH, m."""
+    nav_attitude_error_deg: Array
+    """(K_nav_valid, 3) NAV attitude (conj(Q_tgt) ⊗ Q_chs) against the truth, small-angle vector, body, deg."""
+
+
+def _ns(stamp: Any) -> int:
+    return int(stamp.sec) * NS + int(stamp.nanosec)
+
+
+def _fault(msg: Any, bag: Path) -> Fault | None:
+    """The scenario fault a ``FaultTruth`` message describes (thruster 0: none)."""
+    if msg.thruster == 0:
+        return None
+    kinds = {
+        msg.TYPE_STUCK_OPEN: FaultType.STUCK_OPEN,
+        msg.TYPE_STUCK_CLOSED: FaultType.STUCK_CLOSED,
+        msg.TYPE_STUCK_AT: FaultType.STUCK_AT,
+        msg.TYPE_LOSS_OF_EFFICIENCY: FaultType.LOSS_OF_EFFICIENCY,
+    }
+    if msg.fault_type not in kinds:
+        raise ReportError(f"{bag}: {topics.FAULT_TRUTH} has an unknown fault_type {msg.fault_type}")
+    kind = kinds[msg.fault_type]
+    with_value = kind in (FaultType.STUCK_AT, FaultType.LOSS_OF_EFFICIENCY)
+    return Fault(
+        thruster=int(msg.thruster),
+        type=kind,
+        onset_s=float(msg.onset_s),
+        duration_s=float(msg.end_s - msg.onset_s),
+        value=float(msg.value) if with_value else None,
+    )
+
+
+def read_bag(bag: Path) -> BagData:
+    """Read the report's topics from ``bag`` (a bag folder or its ``.mcap``).
+
+    Raises
+    ------
+    BagError : the bag cannot be read (the message names the file).
+    ReportError : the bag lacks the truth or the FDI status, which every report needs.
+
+    A damaged bag is reported on from what it still holds; ``damage`` says what is missing.
+    """
+    rows: dict[str, list[tuple[int, Any]]] = {name: [] for name in REPORT_TOPICS}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PartialBagWarning)
+        for topic, t_ns, msg in messages(bag, REPORT_TOPICS):
+            rows[topic].append((t_ns, msg))
+    damage = [str(w.message) for w in caught if issubclass(w.category, PartialBagWarning)]
+    for needed in (topics.TRUTH_RELATIVE, topics.FDI_STATUS):
+        if not rows[needed]:
+            raise ReportError(f"{bag}: no {needed} message recorded (a run without the FDI cannot be reported on)")
+    truth = rows[topics.TRUTH_RELATIVE]
+    truth_ns = np.array([t for t, _ in truth], dtype=np.int64)
+    position = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z] for _, m in truth])
+    q_truth = np.array([[getattr(m.pose.pose.orientation, a) for a in "xyzw"] for _, m in truth])
+    fault_rows = rows[topics.FAULT_TRUTH]
+    fault = _fault(fault_rows[-1][1], bag) if fault_rows else None
+    status = [m for _, m in rows[topics.FDI_STATUS]]
+    by_truth = {int(t): i for i, t in enumerate(truth_ns)}
+    nav_t, nav_dp, nav_dq = [], [], []
+    for _, m in rows[topics.NAV_SOLUTION]:
+        i = by_truth.get(_ns(m.measurement_stamp))
+        if not m.valid or i is None:
+            continue
+        y_m = np.array([m.lidar_position_m.x, m.lidar_position_m.y, m.lidar_position_m.z])
+        q_chs = np.array([getattr(m.chaser_attitude, a) for a in "xyzw"])
+        q_tgt = np.array([getattr(m.target_attitude, a) for a in "xyzw"])
+        nav_t.append(truth_ns[i] / NS)
+        nav_dp.append(-y_m - position[i])
+        nav_dq.append(np.degrees(rotations.error_vector(q_truth[i], relative_attitude(q_tgt, q_chs))))
+    cmd = rows[topics.THRUSTER_COMMAND]
+    dlv = rows[topics.DELIVERED]
+    wr = rows[topics.WRENCH_COMMAND]
+
+    def times(items: list[tuple[int, Any]]) -> Array:
+        return np.array([t for t, _ in items], dtype=float) / NS
+
+    def stack(items: list[Any], width: int) -> Array:
+        return np.array(items, dtype=float).reshape(-1, width)
+
+    return BagData(
+        bag=bag,
+        messages=sum(len(v) for v in rows.values()),
+        damage="; ".join(damage) or None,
+        fault=fault,
+        truth_t=truth_ns / NS,
+        position_m=position,
+        fdi_t=times(rows[topics.FDI_STATUS]),
+        residual_norm=np.array([m.residual_norm for m in status], dtype=float),
+        threshold=np.array([m.threshold for m in status], dtype=float),
+        armed=np.array([m.armed for m in status], dtype=bool),
+        detected=np.array([m.detected for m in status], dtype=bool),
+        sigma=np.array([list(m.sigma) for m in status], dtype=np.int64).reshape(-1, 3),
+        isolated=np.array([m.isolated_thruster for m in status], dtype=np.int64),
+        correlations=stack([list(m.correlations) for m in status], 8),
+        command_t=times(cmd),
+        open_rates=stack([list(m.open_rates) for _, m in cmd], 8),
+        delivered_t=times(dlv),
+        delivered=stack([list(m.data) for _, m in dlv], 8),
+        wrench_t=times(wr),
+        force_n=stack([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z] for _, m in wr], 3),
+        torque_nm=stack([[m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z] for _, m in wr], 3),
+        nav_t=np.array(nav_t, dtype=float),
+        nav_position_error_m=stack(nav_dp, 3),
+        nav_attitude_error_deg=stack(nav_dq, 3),
+    )
+
+
+def fdi_result(data: BagData) -> dict[str, Any]:
+    """The ``fdi`` result of the run (the keys of ``result.json``'s ``fdi``) from the recorded statuses."""
+    return evaluate(
+        data.fdi_t,
+        data.residual_norm,
+        data.armed,
+        data.detected,
+        data.isolated,
+        float(data.threshold[-1]),
+        data.fault,
+    )
+
+
+@dataclass(frozen=True)
+class Events:
+    """Instants of the run's FDI events, s (sim time), None when they did not happen."""
+
+    onset_s: float | None
+    end_s: float | None
+    detection_s: float | None
+    """First status with ``detected`` (a false alarm included)."""
+    window: tuple[float, float] | None
+    """The N_c samples that confirmed it (eq. 34), when N_c is known."""
+    zoom: tuple[float, float]
+    """The span of the detail panels: around the onset and the FDI events, or the whole run."""
+
+
+def events(data: BagData, confirmation_samples: int | None) -> Events:
+    t = data.fdi_t
+    onset = end = None
+    if data.fault is not None:
+        onset, end = data.fault.onset_s, data.fault.end_s
+    detection = float(t[np.argmax(data.detected)]) if data.detected.any() else None
+    i_conf = int(np.argmax(data.isolated != 0)) if data.isolated.any() else None
+    confirmation = None if i_conf is None else float(t[i_conf])
+    window = None
+    if i_conf is not None and confirmation_samples is not None:
+        window = (float(t[max(i_conf - confirmation_samples + 1, 0)]), float(t[i_conf]))
+    anchor = onset if onset is not None else detection
+    if anchor is None:
+        zoom = (float(t[0]), float(t[-1]))
+    else:
+        last = max([anchor + 10.0] + [x + 5.0 for x in (detection, confirmation) if x is not None])
+        zoom = (max(anchor - 5.0, float(t[0])), min(last, float(t[-1])))
+    return Events(onset, end, detection, window, zoom)
+
+
+def _in(t: Array, span: tuple[float, float]) -> NDArray[np.bool_]:
+    return (t >= span[0] - 1e-9) & (t <= span[1] + 1e-9)
+
+
+def _shade_window(ax: Axes, ev: Events, label: bool = False) -> None:
+    if ev.window is not None:
+        ax.axvspan(
+            *ev.window, color=CONFIRMATION_COLOR, alpha=0.25, lw=0, label="confirmation window" if label else None
+        )
+
+
+def fdi_figure(data: BagData, ev: Events, scenario: Scenario | None, path: Path) -> Path:
+    """‖r(k)‖ with J_T over the run and around the onset, the decision signal, σ_j(k) and the isolation scores."""
+    fig = new_figure(11.0)
+    axes = fig.subplots(5, 1, height_ratios=[1.1, 1.3, 0.55, 1.1, 1.1])
+    t, norm, j_t = data.fdi_t, data.residual_norm, data.threshold
+    faulty = None if data.fault is None else data.fault.thruster
+
+    ax = axes[0]
+    ok = np.isfinite(norm) & (norm > 0)
+    ax.semilogy(t[ok], norm[ok], lw=0.7, color="tab:blue", label="‖r(k)‖")
+    ax.plot(t, j_t, color=THRESHOLD_COLOR, ls="--", lw=1.0, label="J_T")
+    if not data.armed.all():
+        ax.axvspan(float(t[0]), float(t[np.argmax(data.armed)]) if data.armed.any() else float(t[-1]), color="0.85")
+        ax.text(float(t[0]) + 2.0, float(np.nanmax(norm[ok])) if ok.any() else 1.0, "not armed", va="top", fontsize=8)
+    mark_onset(ax, ev.onset_s, ev.end_s, label=True)
+    if ev.zoom != (float(t[0]), float(t[-1])):
+        ax.axvspan(*ev.zoom, fill=False, ec="0.4", ls=":", lw=1.0, label="detail below")
+    ax.set_ylim(bottom=1e-2 * float(j_t[-1]))
+    ax.set_ylabel("‖r(k)‖ (m)")
+    ax.set_title("(a) residual norm over the run, log scale")
+    ax.legend(loc="lower right", ncol=4)
+
+    zoom = _in(t, ev.zoom)
+    tz = t[zoom]
+    ax = axes[1]
+    ax.plot(tz, norm[zoom], lw=1.2, color="tab:blue", marker=".", ms=3, label="‖r(k)‖")
+    ax.plot(tz, j_t[zoom], color=THRESHOLD_COLOR, ls="--", lw=1.0, label=f"J_T = {j_t[-1]:.4g} m")
+    ax.set_ylim(0.0, 4.0 * float(j_t[-1]))
+    ax.set_ylabel("‖r(k)‖ (m)")
+    ax.set_title("(b) residual norm and threshold (32), up to 4 J_T")
+
+    ax = axes[2]
+    ax.step(tz, data.detected[zoom].astype(float), where="post", color="tab:purple", lw=1.5)
+    ax.set_ylim(-0.15, 1.25)
+    ax.set_yticks([0, 1], ["no", "yes"])
+    ax.set_ylabel("detected")
+    ax.set_title("(c) decision signal")
+
+    ax = axes[3]
+    ax.step(tz, data.isolated[zoom], where="post", color="black", lw=5.0, alpha=0.3, label="confirmed thruster")
+    for j, dy in zip(range(3), (-0.15, 0.0, 0.15), strict=True):
+        ax.step(tz, data.sigma[zoom, j] + dy, where="post", lw=1.3, label=f"σ_{j + 1}(k)")
+    if faulty is not None:
+        ax.axhline(faulty, color=ONSET_COLOR, ls=":", lw=1.2, label=f"faulty thruster (truth) = {faulty}")
+    ax.set_ylim(-0.5, 8.5)
+    ax.set_yticks(range(9), ["none", *map(str, range(1, 9))])
+    ax.set_ylabel("thruster")
+    ax.set_title("(d) isolation criteria σ_j(k) (33) and the confirmed thruster (34)")
+    ax.legend(loc="upper left", ncol=5)
+
+    ax = axes[4]
+    for i in range(8):
+        thick = faulty == i + 1
+        ax.plot(tz, data.correlations[zoom, i], lw=2.0 if thick else 0.9, color=f"C{i}", label=f"T{i + 1}")
+    ax.set_ylabel(
+        "cosine" if scenario is not None and scenario.fdi.isolation == "direction" else "|(1/N) Σ r_j u_thr,i|"
+    )
+    rule = "" if scenario is None else f" ({scenario.fdi.isolation} rule)"
+    ax.set_title(f"(e) isolation score of each thruster{rule}")
+    ax.legend(loc="upper left", ncol=8)
+    ax.set_xlabel("sim time t (s)")
+
+    for k, ax in enumerate(axes[1:]):
+        mark_onset(ax, ev.onset_s, ev.end_s, label=k == 0)
+        _shade_window(ax, ev, label=k == 0)
+        if ev.detection_s is not None:
+            ax.axvline(ev.detection_s, color="tab:purple", ls=":", lw=1.0, label="declared" if k == 0 else None)
+        ax.set_xlim(*ev.zoom)
+    axes[1].legend(loc="center right", ncol=3)
+    return save(fig, path)
+
+
+def trajectory_figure(data: BagData, ev: Events, scenario: Scenario | None, path: Path) -> Path:
+    """The approach in target LVLH: x-z and x-y views, and the range to the target against time."""
+    fig = new_figure(7.5)
+    grid = fig.subplot_mosaic([["xz", "xy"], ["range", "range"]], height_ratios=[1.2, 1.0])
+    p, t = data.position_m, data.truth_t
+    active = np.zeros(t.shape, dtype=bool) if ev.onset_s is None else (t >= ev.onset_s) & (t < ev.end_s)
+    capture = None if scenario is None else scenario.guidance.capture_position_lvlh_m
+    for key, axis, name in (("xz", 2, "z, R-bar (m)"), ("xy", 1, "y, -H-bar (m)")):
+        ax = grid[key]
+        ax.plot(p[:, 0], p[:, axis], color="tab:blue", lw=1.2, label="chaser (truth)")
+        if active.any():
+            ax.plot(p[active, 0], p[active, axis], color=ONSET_COLOR, lw=2.0, label="fault active")
+        ax.plot(p[0, 0], p[0, axis], "o", color="tab:blue", ms=6, label="start")
+        ax.plot(0.0, 0.0, "X", color="black", ms=8, label="target")
+        if capture is not None:
+            ax.plot(capture[0], capture[axis], "*", color="tab:green", ms=11, label="capture point")
+        ax.set_xlabel("x, V-bar (m)")
+        ax.set_ylabel(name)
+        if axis == 2:
+            ax.invert_yaxis()  # R-bar points down, towards Mars
+    grid["xz"].set_title("(a) x-z plane (R-bar down)")
+    grid["xy"].set_title("(b) x-y plane")
+    grid["xz"].legend(loc="best")
+    ax = grid["range"]
+    ax.plot(t, np.linalg.norm(p, axis=1), color="tab:blue", lw=1.2, label="range ‖p‖ to the target")
+    if capture is not None:
+        ax.plot(t, np.linalg.norm(p - np.asarray(capture), axis=1), color="tab:green", lw=1.0, label="to capture")
+    mark_onset(ax, ev.onset_s, ev.end_s, label=True)
+    ax.set_xlabel("sim time t (s)")
+    ax.set_ylabel("distance (m)")
+    ax.set_title("(c) range against time")
+    ax.legend(loc="upper right")
+    return save(fig, path)
+
+
+def thrusters_figure(data: BagData, ev: Events, path: Path) -> Path:
+    """Commanded open rates against delivered thrust fractions per thruster, and the commanded wrench."""
+    span = ev.zoom if ev.onset_s is None else (max(ev.onset_s - 20.0, 0.0), ev.end_s + 20.0)
+    fig = new_figure(12.0)
+    axes = fig.subplots(10, 1, sharex=True, height_ratios=[1.0] * 8 + [1.3, 1.3])
+    faulty = None if data.fault is None else data.fault.thruster
+    c, d = _in(data.command_t, span), _in(data.delivered_t, span)
+    for i in range(8):
+        ax = axes[i]
+        ax.fill_between(
+            data.delivered_t[d],
+            data.delivered[d, i],
+            step="pre",
+            color="tab:orange",
+            alpha=0.45,
+            lw=0,
+            label="delivered",
+        )
+        ax.step(data.command_t[c], data.open_rates[c, i], where="post", color="tab:blue", lw=0.9, label="commanded")
+        mark_onset(ax, ev.onset_s, ev.end_s)
+        ax.set_ylim(-0.08, 1.08)
+        ax.set_yticks([0, 1])
+        ax.set_ylabel(f"T{i + 1}", rotation=0, labelpad=12, color=ONSET_COLOR if faulty == i + 1 else "black")
+    axes[0].set_title(
+        "(a) open rate u_thr,i commanded over [t_k, t_k + Ts) and mean thrust fraction delivered over it"
+        + ("" if faulty is None else f" (faulty thruster T{faulty} in red)")
+    )
+    axes[0].legend(loc="upper right", ncol=2)
+    w = _in(data.wrench_t, span)
+    for ax, values, unit, name in ((axes[8], data.force_n, "N", "force"), (axes[9], data.torque_nm, "N·m", "torque")):
+        for k, axis in enumerate("xyz"):
+            ax.step(data.wrench_t[w], values[w, k], where="post", lw=0.9, label=f"{name} {axis}")
+        mark_onset(ax, ev.onset_s, ev.end_s)
+        ax.set_ylabel(f"{name} ({unit})")
+        ax.legend(loc="upper right", ncol=3)
+    axes[8].set_title("(b) wrench asked by the controller, body frame")
+    axes[9].set_xlabel("sim time t (s)")
+    axes[9].set_xlim(*span)
+    return save(fig, path)
+
+
+def _binned(t: Array, values: Array, width_s: float) -> tuple[Array, Array, Array]:
+    """Bin edges (B+1,), per-axis RMS (B, 3) and largest |value| over the axes (B,) of ``values`` (K, 3) in
+    ``width_s`` bins of ``t`` (K,)."""
+    edges = np.arange(float(t[0]), float(t[-1]) + width_s, width_s)
+    idx = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, edges.size - 2)
+    count = np.bincount(idx, minlength=edges.size - 1).astype(float)
+    rms = np.sqrt(np.stack([np.bincount(idx, values[:, k] ** 2, edges.size - 1) for k in range(3)], 1) / count[:, None])
+    peak = np.zeros(edges.size - 1)
+    np.maximum.at(peak, idx, np.abs(values).max(axis=1))
+    return edges, rms, peak
+
+
+def nav_error_figure(data: BagData, ev: Events, path: Path) -> Path:
+    """NAV solution minus truth at the measurement instant, position (LVLH, mm) and attitude (body, deg): RMS and
+    peak per 10 s of sim time, and the distribution over the run."""
+    fig = new_figure(7.0)
+    axes = fig.subplots(2, 2, width_ratios=[2.4, 1.0])
+    panels = (
+        (data.nav_position_error_m * 1000.0, "mm", "position, -y_m minus the truth, LVLH"),
+        (data.nav_attitude_error_deg, "deg", "attitude, conj(Q_tgt) ⊗ Q_chs against the truth, body"),
+    )
+    for row, (values, unit, name) in enumerate(panels):
+        ax, hist = axes[row]
+        edges, rms, peak = _binned(data.nav_t, values, 10.0)
+        for k, axis in enumerate("xyz"):
+            ax.stairs(rms[:, k], edges, baseline=None, lw=1.2, label=f"RMS {axis}")
+        ax.stairs(peak, edges, baseline=None, color="0.4", ls="--", lw=1.0, label="max |error|, any axis")
+        mark_onset(ax, ev.onset_s, ev.end_s, label=row == 0)
+        ax.set_ylim(bottom=0.0, top=1.25 * float(peak.max()))
+        ax.set_ylabel(f"error ({unit})")
+        ax.set_title(f"({'ab'[row]}) {name}, per 10 s")
+        ax.legend(loc="upper left", ncol=5)
+        total = np.sqrt(np.mean(values**2, axis=0))
+        for k, axis in enumerate("xyz"):
+            hist.hist(values[:, k], bins=60, histtype="step", lw=1.2, label=f"{axis}: RMS {total[k]:.3g} {unit}")
+        hist.set_xlabel(f"error ({unit})")
+        hist.set_ylabel("samples")
+        hist.set_title(f"({'cd'[row]}) distribution over the run")
+        hist.legend(loc="lower center", fontsize=7.5)
+    axes[1, 0].set_xlabel("measurement time (s)")
+    return save(fig, path)
+
+
+def _num(x: float | None, spec: str) -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
+
+
+def _yes(x: bool | None) -> str:
+    return "-" if x is None else ("yes" if x else "no")
+
+
+def compare_with_result(fdi: dict[str, Any], result_json: Path) -> list[str]:
+    """The ``fdi`` keys on which ``result_json`` disagrees with the bag, as readable differences."""
+    try:
+        recorded = json.loads(result_json.read_text()).get("fdi", {})
+    except (OSError, ValueError) as err:
+        raise ReportError(f"{result_json}: cannot read it ({err})") from None
+    return [f"{k}: bag {fdi[k]!r}, result.json {recorded.get(k)!r}" for k in fdi if recorded.get(k) != fdi[k]]
+
+
+def summary_markdown(
+    data: BagData,
+    fdi: dict[str, Any],
+    ev: Events,
+    scenario: Scenario | None,
+    differences: list[str] | None,
+    figures: list[Path],
+) -> str:
+    """``report.md``: the run's fault truth and FDI figures as one table, then the figures."""
+    f = data.fault
+    name = "unknown (no scenario.yaml beside the bag)" if scenario is None else scenario.name
+    truth = "none (fault-free run)"
+    if f is not None:
+        value = "" if f.value is None else f" {f.value:g}"
+        truth = f"thruster {f.thruster} {f.type.value}{value} from {f.onset_s:.1f} s to {f.end_s:.1f} s"
+    rows = [
+        ("scenario", name),
+        ("seed", "-" if scenario is None else str(scenario.seed)),
+        ("fault truth", truth),
+        ("fault thruster", "-" if f is None else str(f.thruster)),
+        ("fault onset (s)", "-" if f is None else f"{f.onset_s:.3f}"),
+        ("detected", _yes(fdi["detected"])),
+        ("detection time after the onset (s)", _num(fdi["detection_time_s"], ".3f")),
+        ("first declaration instant (s)", _num(ev.detection_s, ".3f")),
+        ("isolation time after the onset (s)", _num(fdi["isolation_time_s"], ".3f")),
+        ("isolated thruster", "-" if fdi["isolated_thruster"] is None else str(fdi["isolated_thruster"])),
+        ("correct", _yes(fdi["correct"])),
+        ("false alarm", _yes(fdi["false_alarm"])),
+        ("max fault-free ‖r‖ (m)", _num(fdi["max_fault_free_norm"], ".6g")),
+        ("threshold J_T (m)", _num(fdi["threshold"], ".6g")),
+        ("max ‖r‖ while the fault is active (m)", _num(_max_active(data), ".6g")),
+    ]
+    if scenario is not None:
+        s = scenario.fdi
+        rows += [
+            ("FDI design, isolation rule", f"{s.design}, {s.isolation} ({s.combination})"),
+            ("N, N_c (samples)", f"{s.window_samples}, {s.confirmation_samples}"),
+        ]
+    if differences is not None:
+        rows.append(("agrees with result.json", "yes" if not differences else "NO: " + "; ".join(differences)))
+    lines = [
+        f"# Run report: {name}",
+        "",
+        f"From `{data.bag}` ({data.messages} messages read on {len(REPORT_TOPICS)} topics); every number is computed "
+        "from the recorded messages (FDI status and fault truth).",
+        "",
+        *(
+            []
+            if data.damage is None
+            else [f"**Damaged bag, read in part** (the numbers cover only what was recovered): {data.damage}", ""]
+        ),
+        "| quantity | value |",
+        "|---|---|",
+        *(f"| {k} | {v} |" for k, v in rows),
+        "",
+    ]
+    captions = {
+        "fdi.png": "Residual norm with J_T, decision signal, confirmation window (green), σ_j(k) and isolation scores",
+        "trajectory.png": "Approach in target LVLH (truth)",
+        "thrusters.png": "Thruster commands and delivered thrust, commanded wrench",
+        "nav_error.png": "NAV solution minus truth",
+    }
+    for p in figures:
+        lines += [f"![{captions[p.name]}]({p.name})", ""]
+    return "\n".join(lines)
+
+
+def _max_active(data: BagData) -> float | None:
+    """Largest armed ‖r‖ while the fault is active (the campaign's ``max_fault_norm``), None without one."""
+    f = data.fault
+    if f is None:
+        return None
+    t = data.fdi_t
+    active = (t >= f.onset_s - 1e-9) & (t < f.end_s - 1e-9) & data.armed & np.isfinite(data.residual_norm)
+    return float(data.residual_norm[active].max()) if active.any() else None
+
+
+def render_bag_report(bag: Path, run_dir: Path | None, out: Path) -> list[Path]:
+    """Write the figures and ``report.md`` of the run recorded in ``bag`` into ``out``; returns the files.
+
+    ``run_dir`` is the folder that may hold ``scenario.yaml`` and ``result.json`` (the bag folder's parent).
+    """
+    scenario = None
+    if run_dir is not None and (run_dir / "scenario.yaml").is_file():
+        try:
+            scenario = load_scenario(run_dir / "scenario.yaml")
+        except ScenarioError as err:
+            raise ReportError(f"{run_dir / 'scenario.yaml'}: {err}") from None
+    data = read_bag(bag)
+    fdi = fdi_result(data)
+    result_json = None if run_dir is None else run_dir / "result.json"
+    differences = compare_with_result(fdi, result_json) if result_json is not None and result_json.is_file() else None
+    ev = events(data, None if scenario is None else scenario.fdi.confirmation_samples)
+    out.mkdir(parents=True, exist_ok=True)
+    with styled():
+        figures = [
+            fdi_figure(data, ev, scenario, out / "fdi.png"),
+            trajectory_figure(data, ev, scenario, out / "trajectory.png"),
+            thrusters_figure(data, ev, out / "thrusters.png"),
+            nav_error_figure(data, ev, out / "nav_error.png"),
+        ]
+    if data.damage is not None:
+        print(f"msr-report: warning: damaged bag, reported from what it still holds: {data.damage}", file=sys.stderr)
+    report = out / "report.md"
+    report.write_text(summary_markdown(data, fdi, ev, scenario, differences, figures))
+    return [*figures, report]

@@ -1,0 +1,357 @@
+"""The report of a campaign folder written by ``msr-campaign``: Table 1 per thruster, aggregates, distributions, ROC.
+
+The rows are read from ``results.csv`` as the campaign reads them back; the aggregates are
+:func:`msr_orchestrator.campaign.aggregates_markdown` and the threshold sweep is
+:func:`msr_orchestrator.campaign.roc_lines` (for all fault runs and for each fault kind), so the
+figures show exactly the numbers of the tables. The paper's values are those of
+:mod:`msr_orchestrator.table1`.
+"""
+
+from __future__ import annotations
+
+import csv
+import textwrap
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.ticker import NullFormatter
+from matplotlib.transforms import blended_transform_factory
+
+from msr_common.scenario import FaultType
+from msr_orchestrator.campaign import (
+    COLUMNS,
+    CampaignError,
+    _f,
+    aggregates_markdown,
+    enumerate_runs,
+    load_spec,
+    roc_lines,
+)
+from msr_orchestrator.report import ReportError
+from msr_orchestrator.report.figures import new_figure, save, styled
+from msr_orchestrator.table1 import PAPER_DETECTION_S, PAPER_ISOLATION_S
+
+Row = dict[str, str]
+OPTIONAL_COLUMNS = ("max_fault_norm",)
+"""Added to results.csv after the first campaigns; without it there is no threshold sweep."""
+KIND_ORDER = [k.value for k in FaultType]
+
+
+def is_campaign(folder: Path) -> bool:
+    return folder.is_dir() and (folder / "results.csv").is_file()
+
+
+def read_rows(results: Path) -> list[Row]:
+    """The rows of ``results.csv``, sorted by run id (the file is in completion order)."""
+    try:
+        with results.open(newline="") as f:
+            reader = csv.DictReader(f)
+            header = list(reader.fieldnames or [])
+            rows = list(reader)
+    except (OSError, UnicodeDecodeError, csv.Error) as err:
+        raise ReportError(f"{results}: cannot read it ({err})") from None
+    missing = [c for c in COLUMNS if c not in header and c not in OPTIONAL_COLUMNS]
+    if missing:
+        raise ReportError(f"{results}: not an msr-campaign results table (columns {missing} are missing)")
+    return sorted(rows, key=lambda r: r["run_id"])
+
+
+def planned_runs(spec: Path) -> int:
+    """How many runs the campaign's spec enumerates."""
+    if not spec.is_file():
+        raise ReportError(f"{spec}: missing; a campaign folder holds the spec it was run with")
+    try:
+        return len(enumerate_runs(load_spec(spec)[0]))
+    except CampaignError as err:
+        raise ReportError(str(err)) from None
+
+
+def kind_of(row: Row) -> str:
+    """The fault kind label of a fault run, as in the aggregates (``stuck_at 0.5``)."""
+    return row["fault_type"] + ("" if row["value"] in ("", "None") else f" {float(row['value']):g}")
+
+
+def _kind_key(kind: str) -> tuple[int, str]:
+    return (KIND_ORDER.index(kind.split()[0]), kind)
+
+
+@dataclass
+class Split:
+    """The finished runs of a campaign, split as the aggregates split them."""
+
+    faulty: list[Row]
+    free: list[Row]
+    hours: float
+    """Fault-free sim time, h."""
+    kinds: list[str]
+    thrusters: list[int]
+
+    @classmethod
+    def of(cls, rows: list[Row]) -> Split:
+        ok = [r for r in rows if r["status"] == "ok"]
+        faulty = [r for r in ok if r["thruster"] not in ("", "None")]
+        free = [r for r in ok if r["thruster"] in ("", "None")]
+        hours = sum(float(r["sim_s"]) for r in free) / 3600.0
+        kinds = sorted({kind_of(r) for r in faulty}, key=_kind_key)
+        thrusters = sorted({int(r["thruster"]) for r in faulty})
+        return cls(faulty, free, hours, kinds, thrusters)
+
+    def runs(self, kind: str | None = None, thruster: int | None = None) -> list[Row]:
+        return [
+            r
+            for r in self.faulty
+            if (kind is None or kind_of(r) == kind) and (thruster is None or int(r["thruster"]) == thruster)
+        ]
+
+
+def detection_times(rows: list[Row]) -> list[float]:
+    """Detection times after the onset, s, of the runs that detected the fault (no false alarm)."""
+    return [x for r in rows if (x := _f(r["detection_time_s"])) is not None]
+
+
+def isolation_times(rows: list[Row]) -> list[float]:
+    """Isolation times after the onset, s, of the correctly isolated runs."""
+    return [x for r in rows if (x := _f(r["isolation_time_s"])) is not None and r["correct"] == "True"]
+
+
+def _median_worst(xs: list[float]) -> str:
+    return f"{np.median(xs):.2f} ({max(xs):.2f})" if xs else "-"
+
+
+def table1_markdown(split: Split) -> str:
+    """Detection and isolation time per thruster and fault kind, beside the paper's Table 1 (stuck open)."""
+    th = split.thrusters
+    lines = [
+        "Fonod et al. flew one simulation per thruster stuck fully open at 1200 s for 60 s. Here, per thruster "
+        "and fault kind: how many runs detected the fault and how many isolated it correctly, the median and "
+        "worst detection time after the onset, and the median and worst isolation time of the correct isolations.",
+        "",
+        "| thruster | " + " | ".join(map(str, th)) + " |",
+        "|---|" + "---|" * len(th),
+        "| Fonod et al. Table 1: detection (s) | " + " | ".join(f"{PAPER_DETECTION_S[i - 1]:.1f}" for i in th) + " |",
+        "| Fonod et al. Table 1: isolation (s) | " + " | ".join(f"{PAPER_ISOLATION_S[i - 1]:.1f}" for i in th) + " |",
+    ]
+    for kind in split.kinds:
+        groups = [split.runs(kind, i) for i in th]
+        det = [detection_times(g) for g in groups]
+        iso = [isolation_times(g) for g in groups]
+        cells = {
+            "detected, correctly isolated": [
+                f"{len(d)}/{len(g)}, {len(x)}/{len(g)}" for d, x, g in zip(det, iso, groups, strict=True)
+            ],
+            "detection median (worst) (s)": [_median_worst(d) for d in det],
+            "correct isolation median (worst) (s)": [_median_worst(x) for x in iso],
+        }
+        lines += [f"| {kind}: {name} | " + " | ".join(values) + " |" for name, values in cells.items()]
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class RocPoint:
+    factor: float
+    """J_T over the scenario's J_T."""
+    threshold_m: float
+    detection_rate: float
+    false_alarm_runs: int
+    fault_free_runs: int
+    false_alarms_per_hour: float
+
+
+def roc_points(faulty: list[Row], free: list[Row], hours: float) -> list[RocPoint]:
+    """The rows of :func:`msr_orchestrator.campaign.roc_lines` as numbers (empty when it has none)."""
+    points = []
+    for line in roc_lines(faulty, free, hours):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) != 5 or not cells[0][:1].isdigit():
+            continue  # the caption, the header and the rule
+        fa, n = cells[3].split("/")
+        points.append(RocPoint(float(cells[0]), float(cells[1]), float(cells[2]), int(fa), int(n), float(cells[4])))
+    return points
+
+
+def _strip(ax: Axes, x: float, values: list[float], color: str, width: float, label: str | None = None) -> None:
+    """Values as points spread over ``width`` around ``x`` and their median as a black bar.
+
+    The spread follows the golden-ratio sequence over the sorted values, so it is the same for the same values
+    whatever the order of the rows.
+    """
+    if not values:
+        return
+    v = np.sort(np.asarray(values))
+    dx = ((np.arange(v.size) * 0.6180339887) % 1.0 - 0.5) * width
+    ax.plot(x + dx, v, "o", ms=4, color=color, alpha=0.75, mec="none", label=label)
+    ax.plot([x - width * 0.6, x + width * 0.6], [np.median(v)] * 2, color="black", lw=2.0)
+
+
+def _time_axis(ax: Axes, values: list[float]) -> None:
+    """Log scale with plain-number ticks at 1-2-5 steps when ``values`` (s) span more than a factor 5, else linear."""
+    if values and max(values) > 5.0 * min(values):
+        ax.set_yscale("log")
+        ticks = [
+            t for t in (0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50, 100, 200, 500) if min(values) / 2 <= t <= max(values) * 2
+        ]
+        ax.set_yticks(ticks, [f"{t:g}" for t in ticks])
+        ax.yaxis.set_minor_formatter(NullFormatter())
+
+
+def times_figure(split: Split, which: str, path: Path) -> Path:
+    """Distribution of detection (``which='detection'``) or correct isolation times, per kind and per thruster."""
+    times = detection_times if which == "detection" else isolation_times
+    fig = new_figure(5.2)
+    ax_kind, ax_thr = fig.subplots(1, 2, width_ratios=[1.0, 1.6], sharey=True)
+    top = blended_transform_factory(ax_kind.transData, ax_kind.transAxes)
+    for k, kind in enumerate(split.kinds):
+        runs = split.runs(kind)
+        values = times(runs)
+        _strip(ax_kind, k, values, f"C{k}", 0.5)
+        ax_kind.text(k, 1.01, f"{len(values)}/{len(runs)}", transform=top, ha="center", va="bottom", fontsize=8.5)
+    ax_kind.set_xticks(range(len(split.kinds)), [textwrap.fill(k.replace("_", " "), 10) for k in split.kinds])
+    ax_kind.set_xlim(-0.6, len(split.kinds) - 0.4)
+    _time_axis(ax_kind, times(split.faulty))
+    ax_kind.set_ylabel(f"{'detection' if which == 'detection' else 'correct isolation'} time after the onset (s)")
+    ax_kind.set_title("(a) per fault kind", pad=16)
+    step = 0.8 / max(len(split.kinds), 1)
+    labelled: set[str] = set()
+    for k, kind in enumerate(split.kinds):
+        for thruster in split.thrusters:
+            x = thruster + (k - (len(split.kinds) - 1) / 2) * step
+            values = times(split.runs(kind, thruster))
+            _strip(ax_thr, x, values, f"C{k}", step * 0.7, label=None if kind in labelled or not values else kind)
+            labelled.update([kind] if values else [])
+    if "stuck_open" in split.kinds:
+        k = split.kinds.index("stuck_open")
+        paper = PAPER_DETECTION_S if which == "detection" else PAPER_ISOLATION_S
+        xs = [i + (k - (len(split.kinds) - 1) / 2) * step for i in split.thrusters]
+        ax_thr.plot(
+            xs,
+            [paper[i - 1] for i in split.thrusters],
+            "x",
+            color="black",
+            ms=7,
+            mew=1.5,
+            label="Fonod et al. Table 1 (stuck open)",
+        )
+    ax_thr.set_xticks(split.thrusters, [f"T{i}" for i in split.thrusters])
+    ax_thr.set_xlabel("faulty thruster")
+    ax_thr.set_title("(b) per thruster and fault kind (black bar: median)", pad=16)
+    fig.legend(loc="outside lower center", ncol=max(len(split.kinds), 1))
+    counted = "runs that detected the fault" if which == "detection" else "correctly isolated runs"
+    fig.suptitle(f"{which.capitalize()} times of the {counted} (a: counted / fault runs of the kind)")
+    return save(fig, path)
+
+
+def roc_figure(split: Split, path: Path) -> Path | None:
+    """Detection rate against false alarms per hour over the threshold sweep, for all faults and per kind."""
+    every = roc_points(split.faulty, split.free, split.hours)
+    if not every:
+        return None
+    curves = [("all fault runs", every)] + [
+        (k, roc_points(split.runs(k), split.free, split.hours)) for k in split.kinds
+    ]
+    fig = new_figure(5.2)
+    ax_roc, ax_j = fig.subplots(1, 2)
+    for n, (name, points) in enumerate(curves):
+        # identical curves (stuck open and stuck half open often are) stay visible: larger hollow markers first
+        style = (
+            {"color": "black", "lw": 2.0, "ms": 5, "marker": "o", "zorder": 3}
+            if n == 0
+            else {
+                "color": f"C{n - 1}",
+                "lw": 1.2,
+                "ls": "--",
+                "marker": "osD^v"[(n - 1) % 5],
+                "ms": max(11 - 1.8 * n, 3.0),
+                "mfc": "none",
+            }
+        )
+        fa = [p.false_alarms_per_hour for p in points]
+        det = [p.detection_rate for p in points]
+        ax_roc.plot(fa, det, label=name, **style)
+        ax_j.plot([p.factor for p in points], det, **style)
+    own = next((p for p in every if p.factor == 1.0), None)
+    if own is not None:
+        ax_roc.annotate(
+            f"scenario J_T: {own.detection_rate:.3f}, {own.false_alarms_per_hour:.3f}/h",
+            (own.false_alarms_per_hour, own.detection_rate),
+            xytext=(0.12, 0.45),
+            textcoords="axes fraction",
+            arrowprops={"arrowstyle": "->", "color": "0.3"},
+            fontsize=8.5,
+        )
+    ax_roc.set_xlabel("false alarms per hour of fault-free flight")
+    ax_roc.set_ylabel("detection rate")
+    ax_roc.set_ylim(-0.03, 1.05)
+    ax_roc.set_title("(a) ROC over the J_T sweep")
+    ax_roc.legend(loc="lower right")
+    ax_j.axvline(1.0, color="0.5", ls=":", lw=1.0)
+    ax_j.set_xlabel(f"J_T / scenario J_T (scenario J_T = {every[0].threshold_m / every[0].factor:.4g} m)")
+    ax_j.set_ylabel("detection rate")
+    ax_j.set_ylim(-0.03, 1.05)
+    ax_fa = ax_j.twinx()
+    ax_fa.plot(
+        [p.factor for p in every],
+        [p.false_alarms_per_hour for p in every],
+        color="tab:red",
+        ls="--",
+        marker="s",
+        ms=4,
+        label="false alarms per hour",
+    )
+    ax_fa.set_ylabel("false alarms per hour", color="tab:red")
+    ax_fa.tick_params(axis="y", colors="tab:red")
+    ax_fa.grid(False)
+    fa_max = max(p.false_alarms_per_hour for p in every)
+    ax_fa.set_ylim(-0.03 * max(fa_max, 1e-3), 1.05 * max(fa_max, 1e-3))
+    ax_j.set_title(f"(b) detection rate and false alarms ({len(split.free)} fault-free runs, {split.hours:.1f} h)")
+    ax_fa.legend(loc="lower right", bbox_to_anchor=(1.0, 0.1))
+    return save(fig, path)
+
+
+def render_campaign_report(folder: Path, out: Path) -> list[Path]:
+    """Write ``report.md`` and the figures of the campaign in ``folder`` into ``out``; returns the files."""
+    rows = read_rows(folder / "results.csv")
+    planned = planned_runs(folder / "spec.yaml")
+    split = Split.of(rows)
+    version = (folder / "version.txt").read_text().strip() if (folder / "version.txt").is_file() else "unknown"
+    out.mkdir(parents=True, exist_ok=True)
+    figures: list[Path] = []
+    with styled():
+        if split.faulty:
+            figures += [
+                times_figure(split, "detection", out / "detection_times.png"),
+                times_figure(split, "isolation", out / "isolation_times.png"),
+            ]
+        roc = roc_figure(split, out / "roc.png")
+    if roc is not None:
+        figures.append(roc)
+    lines = [
+        f"# Campaign report: {folder.name}",
+        "",
+        f"From `{folder}` ({version}): {len(rows)} rows of {planned} planned runs.",
+        "",
+        "## Detection and isolation per thruster (Table 1)",
+        "",
+        table1_markdown(split) if split.faulty else "No fault run finished: nothing to compare with Table 1.",
+        "",
+        "## Aggregates",
+        "",
+        aggregates_markdown(rows, planned).rstrip("\n"),
+        "",
+    ]
+    if roc is None:
+        lines += [
+            "No threshold sweep: it needs fault and fault-free runs and the `max_fault_norm` column of results.csv "
+            "(written by msr-campaign since the sweep was added).",
+            "",
+        ]
+    captions = {
+        "detection_times.png": "Detection times per fault kind and per thruster",
+        "isolation_times.png": "Correct isolation times per fault kind and per thruster",
+        "roc.png": "Detection rate against false alarms over the threshold sweep",
+    }
+    lines += ["## Figures", ""] + [f"![{captions[p.name]}]({p.name})\n" for p in figures]
+    report = out / "report.md"
+    report.write_text("\n".join(lines))
+    return [*figures, report]
