@@ -4,13 +4,18 @@ What rosbag2_storage_mcap writes, and what ``rosbags`` and Foxglove expect: prof
 ``ros2msg`` schemas with nested definitions, ``cdr`` channels with ``offered_qos_profiles``
 and ``topic_type_hash`` metadata, a ``rosbag2`` metadata record, and ``metadata.yaml``
 (version 9, Jazzy) beside the ``.mcap``. No ROS import: the recorder node hands it bytes.
+
+A write that fails (disk full, file size limit) leaves the file cut back to the end of the last
+record written whole, i.e. its complete chunks: :mod:`msr_orchestrator.bag_reader` reads those
+back; the writer then refuses more messages, and closing it writes no summary.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any
 
 import yaml
 from mcap.writer import CompressionType, Writer
@@ -28,6 +33,41 @@ class _Channel:
     count: int = 0
 
 
+class _WholeRecordsFile:
+    """An unbuffered output file that knows where the last whole write ended.
+
+    The mcap writer hands it whole records (a chunk, its message indexes) in each ``write``, and
+    ignores the count returned, so every byte is written here or ``OSError`` is raised;
+    :meth:`cut_back` then drops the part of the failed write that reached the file.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)  # closed in close()
+        self.whole = 0
+        """Bytes written by the writes that completed (a record boundary)."""
+
+    def write(self, data: bytes | memoryview) -> int:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(self._fd, view) :]
+        self.whole += len(data)
+        return len(data)
+
+    def tell(self) -> int:
+        return self.whole
+
+    def flush(self) -> None:
+        """Nothing is buffered here."""
+
+    def cut_back(self) -> None:
+        os.ftruncate(self._fd, self.whole)
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+
+
 @dataclass
 class BagWriter:
     """Write one bag folder ``path`` (created, must not exist yet).
@@ -43,8 +83,10 @@ class BagWriter:
     compression: str = "none"
     chunk_size: int = 256 * 1024
     _channels: dict[str, _Channel] = field(default_factory=dict)
-    _file: BinaryIO | None = None
+    _file: _WholeRecordsFile | None = None
     _writer: Writer | None = None
+    failed: OSError | None = None
+    """The error of the write that failed, after which the writer refuses messages."""
     _first_ns: int | None = None
     _last_ns: int = 0
 
@@ -54,7 +96,7 @@ class BagWriter:
             raise ValueError(f"compression={self.compression!r}: expected 'none' or 'zstd'")
         self.path.mkdir(parents=True, exist_ok=False)
         self.mcap_path = self.path / f"{self.path.name}_0.mcap"
-        self._file = open(self.mcap_path, "wb")  # closed in close()
+        self._file = _WholeRecordsFile(self.mcap_path)
         self._writer = Writer(
             self._file,
             chunk_size=self.chunk_size,
@@ -80,16 +122,31 @@ class BagWriter:
         self._channels[topic] = _Channel(channel_id, topic, type_name, qos, type_hash)
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
-        """Append one serialized message; raises ``OSError`` (e.g. disk full) from the file."""
-        assert self._writer is not None
+        """Append one serialized message.
+
+        Raises ``OSError`` (e.g. disk full) from the file: the file is then cut back to its complete
+        chunks and closed, and every later call raises it again.
+        """
+        if self.failed is not None:
+            raise self.failed
+        assert self._writer is not None and self._file is not None
         ch = self._channels[topic]
-        self._writer.add_message(
-            channel_id=ch.id,
-            log_time=log_time_ns,
-            data=data,
-            publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
-            sequence=ch.count,
-        )
+        try:
+            self._writer.add_message(
+                channel_id=ch.id,
+                log_time=log_time_ns,
+                data=data,
+                publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
+                sequence=ch.count,
+            )
+        except OSError as err:
+            self.failed = err
+            self._writer = None  # its state is that of a write that did not happen: no summary from it
+            try:
+                self._file.cut_back()
+            finally:
+                self._file.close()
+            raise
         ch.count += 1
         if self._first_ns is None or log_time_ns < self._first_ns:
             self._first_ns = log_time_ns
@@ -140,15 +197,20 @@ class BagWriter:
         }
 
     def close(self) -> None:
-        """Finish the MCAP (summary, metadata record) and write ``metadata.yaml``."""
+        """Finish the MCAP (summary, metadata record) and write ``metadata.yaml``; after a failed
+        write, nothing (the file was closed then, without its summary)."""
         if self._writer is None:
             return
         meta = self._metadata()
+        assert self._file is not None
         try:
             self._writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(meta, sort_keys=False)})
             self._writer.finish()
+        except OSError as err:
+            self.failed = err
+            self._file.cut_back()  # back to the end of the data: a reader streams through its chunks
+            raise
         finally:
-            assert self._file is not None
+            self._writer = None  # a failed close is not retried
             self._file.close()
-            self._writer = None
         (self.path / "metadata.yaml").write_text(yaml.safe_dump({"rosbag2_bagfile_information": meta}, sort_keys=False))

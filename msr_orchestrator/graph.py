@@ -5,11 +5,15 @@ its own, and the run's parameter file. The run succeeds when the dynamics reache
 of the scenario. It fails, naming the node, when any process exits early, when sim time
 stops advancing for ``stall_timeout_s`` (a stopped process is named), or when the graph
 does not start within ``startup_timeout_s``. Every way out stops all nodes, lets the
-recorder close the bag, and leaves no process behind.
+recorder close the bag, and leaves no process behind, nor any Fast DDS shared-memory file of
+the run's nodes: those a killed node leaves under ``/dev/shm`` are removed once stale (see
+:mod:`msr_orchestrator.shm_cleanup`; what was seen and removed is in ``logs/shm.json``).
 """
 
 from __future__ import annotations
 
+import contextlib
+import json
 import os
 import signal
 import subprocess
@@ -26,6 +30,7 @@ from msr_common.flat_params import flatten
 from msr_common.progress import Progress, read_progress
 from msr_common.scenario import Scenario, scenario_to_mapping
 from msr_orchestrator.domain import DomainLease
+from msr_orchestrator.shm_cleanup import CleanupReport, ShmTracker
 from msr_ros.environment import ros_environment
 
 MODULES = {
@@ -37,6 +42,28 @@ MODULES = {
     topics.PLAYER: "msr_orchestrator.player",
 }
 STOP_GRACE_S = 3.0
+SHM_OBSERVE_S = 0.5
+"""How often the nodes' shared-memory files are looked up while they run (wall seconds)."""
+FULL_DISK_BYTES = 1 << 20
+"""Free space under which a failed recorder's file system is reported as full (4 bag chunks)."""
+
+
+def node_processes(run_dir: Path | None = None) -> list[int]:
+    """Pids of the project's node processes on this machine; only those of ``run_dir``'s run if given
+    (their command line names its parameter file)."""
+    modules = [f"-m\0{m}\0" for m in MODULES.values()]
+    marker = None if run_dir is None else f"{run_dir / 'params.yaml'}\0"
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            cmd = (entry / "cmdline").read_bytes().decode(errors="replace")
+        except OSError:
+            continue
+        if any(m in cmd for m in modules) and (marker is None or marker in cmd):
+            pids.append(int(entry.name))
+    return pids
 
 
 class RunFailureError(RuntimeError):
@@ -73,6 +100,10 @@ class GraphRun:
     modules: dict[str, str] = field(default_factory=lambda: dict(MODULES))
     """Python module run for each node (the benchmark swaps in the bare chain)."""
     procs: dict[str, subprocess.Popen[bytes]] = field(default_factory=dict)
+    shm: ShmTracker = field(default_factory=ShmTracker)
+    """The Fast DDS shared-memory files the nodes used, removed in :meth:`stop` when stale."""
+    shm_report: CleanupReport | None = None
+    _shm_observed_at: float = -1.0
 
     @property
     def bag_dir(self) -> Path:
@@ -88,6 +119,10 @@ class GraphRun:
 
     def log_file(self, node: str) -> Path:
         return self.run_dir / "logs" / f"{node}.log"
+
+    @property
+    def shm_file(self) -> Path:
+        return self.run_dir / "logs" / "shm.json"
 
     def write_params(self) -> None:
         """The run's ROS parameter file: the scenario for every node, plus per-node run settings."""
@@ -170,10 +205,12 @@ class GraphRun:
                     if prog is None or prog.step != prog.n_steps:
                         raise RunFailureError(node, "exited before the end of the scenario", self.log_tail(node))
                     return prog
-                why = f"exited with code {rc}" if rc >= 0 else f"killed by {signal.Signals(-rc).name}"
-                raise RunFailureError(node, why, self.log_tail(node))
-            prog = self.read_progress()
+                raise RunFailureError(node, self._exit_reason(node, rc), self.log_tail(node))
             now = time.monotonic()
+            if now - self._shm_observed_at >= SHM_OBSERVE_S:
+                self.shm.observe([p.pid for p in self.procs.values()])
+                self._shm_observed_at = now
+            prog = self.read_progress()
             if prog is None:
                 if now - t0 > self.startup_timeout_s:
                     raise RunFailureError(
@@ -199,8 +236,29 @@ class GraphRun:
                     )
             time.sleep(0.05)
 
+    def _exit_reason(self, node: str, rc: int) -> str:
+        """Why ``node`` ended early: its exit code or signal, and its last log line."""
+        if rc >= 0:
+            last = self.log_tail(node, lines=1).strip()
+            why = f"exited with code {rc}" + (f" ({last})" if last else "")
+        else:
+            why = f"killed by {signal.Signals(-rc).name}"
+        if node == topics.RECORDER and rc < 0:
+            why += (
+                f"; the bag {self.bag_dir} was not closed: it lacks its summary, "
+                "reading it recovers the messages of its complete chunks"
+            )
+        if node == topics.RECORDER and rc != 0:
+            with contextlib.suppress(OSError):
+                fs = os.statvfs(self.run_dir)
+                if fs.f_bavail * fs.f_frsize < FULL_DISK_BYTES:
+                    why += f"; its file system is full ({fs.f_bavail * fs.f_frsize} bytes free)"
+        return why
+
     def stop(self) -> None:
-        """Stop every node: SIGINT (the recorder drains and closes the bag), then SIGKILL."""
+        """Stop every node: SIGINT (the recorder drains and closes the bag), then SIGKILL; then remove
+        the Fast DDS shared-memory files the nodes left (only stale ones: see :mod:`shm_cleanup`)."""
+        self.shm.observe([p.pid for p in self.procs.values() if p.poll() is None])
         for p in self.procs.values():
             if p.poll() is None:
                 try:
@@ -221,6 +279,15 @@ class GraphRun:
                 except ProcessLookupError:
                     pass
                 p.wait()
+        self.shm_report = self.shm.cleanup()
+        report = {
+            "seen": self.shm.seen,
+            "removed": self.shm_report.removed,
+            "in_use": self.shm_report.in_use,
+            "left": self.shm_report.left,
+        }
+        with contextlib.suppress(OSError):  # a diagnostic: not worth failing a run whose disk is full
+            self.shm_file.write_text(json.dumps(report, indent=1) + "\n")
 
     def run(self, on_progress: Any = None) -> Progress:
         """Start, watch and stop; the domain id is leased for the run's duration."""

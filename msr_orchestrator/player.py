@@ -6,16 +6,21 @@ log-time order, one step (one control period) at a time, ``/clock`` included. At
 --rerun-fdi``) the player keeps the dynamics' lockstep with it: the FDI may trail by at most
 ``FDI_LAG_STEPS`` samples, and the player finishes only when the last status has arrived, so a
 rerun sees every sample exactly once, whatever the machine's load.
+
+A damaged bag (a killed recorder's, one cut short) is played as far as it can be read
+(:mod:`msr_orchestrator.bag_reader` recovers its complete chunks, and the warning goes to the log),
+up to the last instant at which every played topic is still present, so that no node waits for a
+message the bag lost.
 """
 
 from __future__ import annotations
 
+import warnings
 from itertools import groupby
 from pathlib import Path
 
-from mcap.reader import make_reader
-
 from msr_common import topics
+from msr_orchestrator.bag_reader import BagError, raw_messages
 from msr_orchestrator.recorder import _import_type
 from msr_ros.runtime import main_for
 from msr_ros.time_owner import TimeOwnerNode
@@ -24,16 +29,17 @@ Message = tuple[str, int, bytes]
 
 
 def bag_steps(bag: Path, drop: set[str]) -> list[list[Message]]:
-    """The bag's messages ``(topic, log_time_ns, cdr)`` grouped by log time, in file order within a step."""
-    mcaps = sorted(Path(bag).glob("*.mcap")) if Path(bag).is_dir() else [Path(bag)]
-    if not mcaps:
-        raise SystemExit(f"msr_player: no .mcap file in {bag}")
-    out: list[Message] = []
-    with open(mcaps[0], "rb") as f:
-        for _schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
-            if channel.topic not in drop:
-                out.append((channel.topic, message.log_time, message.data))
-    return [list(g) for _, g in groupby(out, key=lambda m: m[1])]
+    """The bag's messages ``(topic, log_time_ns, cdr)`` grouped by log time, in log-time order, up to the
+    last log time every kept topic reaches (the whole bag unless it was cut short)."""
+    try:
+        out = [m for m in raw_messages(bag) if m[0] not in drop]
+    except BagError as err:
+        raise SystemExit(f"msr_player: {err}") from None
+    last: dict[str, int] = {}
+    for topic, t, _ in out:
+        last[topic] = t
+    end = min(last.values(), default=0)
+    return [list(g) for _, g in groupby((m for m in out if m[1] <= end), key=lambda m: m[1])]
 
 
 class PlayerNode(TimeOwnerNode):
@@ -41,7 +47,11 @@ class PlayerNode(TimeOwnerNode):
         super().__init__(topics.PLAYER)
         bag = Path(str(self._param("run.bag_in", "")))
         drop = set(self._param("run.drop_topics", []))
-        self.steps = bag_steps(bag, drop)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            self.steps = bag_steps(bag, drop)
+        for w in caught:
+            self.get_logger().warning(str(w.message))
         if not self.steps:
             raise SystemExit(f"msr_player: {bag} holds no message to play")
         present = {m[0] for step in self.steps for m in step}

@@ -127,12 +127,16 @@ class RecorderNode(MsrNode):
         try:
             self.bag.close()
         except OSError as err:
-            self.get_logger().error(f"closing the bag: {err}")
-            raise SystemExit(1) from None
+            closing = f"closing {self.bag.mcap_path}: {err.strerror or err}"
+            self.get_logger().error(closing)
+            self.failed = self.failed or closing
+        if self.failed is not None:
+            raise SystemExit(
+                f"msr_recorder: recording failed: {self.failed}; the bag lacks its summary, "
+                "reading it recovers the messages of its complete chunks"
+            )
         counts = self.bag.counts()
         self.get_logger().info(f"bag closed: {sum(counts.values())} messages on {len(counts)} topics")
-        if self.failed is not None:
-            raise SystemExit(f"msr_recorder: {self.failed}")
 
 
 def main() -> None:

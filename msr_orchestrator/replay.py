@@ -6,6 +6,10 @@ recorded NAV and command topics with the recorded scenario's parameters and the 
 overrides (dotted names, e.g. ``fdi.threshold_m=0.02``), and a new bag with every recorded topic
 and the new FDI status is written to ``--out`` (default ``<run>-rerun-<time>``).
 
+A damaged bag (cut short, a chunk that fails its CRC) is replayed as far as it can be read, with a
+warning naming the file and how many messages were recovered; one of which nothing can be read is
+refused.
+
 Exit codes: 0 success, 1 a failure of a node (named), 2 an invalid bag, parameter or argument.
 """
 
@@ -14,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -21,7 +26,7 @@ import yaml
 
 from msr_common import topics
 from msr_common.scenario import ScenarioError, apply_overrides, read_scenario_mapping, scenario_from_mapping
-from msr_orchestrator.bag_reader import BagError, topic_counts
+from msr_orchestrator.bag_reader import BagError, PartialBagWarning, topic_counts
 from msr_orchestrator.graph import GraphRun, RunFailureError, RunInterruptedError
 from msr_orchestrator.run import parse_speed
 from msr_orchestrator.summary import run_result
@@ -52,10 +57,14 @@ def main(argv: list[str] | None = None) -> int:
     bag = args.bag
     scenario_file = bag.parent / "scenario.yaml"
     try:
-        counts = topic_counts(bag)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", PartialBagWarning)
+            counts = topic_counts(bag)
     except BagError as err:
         print(f"msr-replay: {err}", file=sys.stderr)
         return 2
+    for w in caught:
+        print(f"msr-replay: warning: damaged bag, replaying what can be read: {w.message}", file=sys.stderr)
     if args.params and not args.rerun_fdi:
         print("msr-replay: --param only applies with --rerun-fdi", file=sys.stderr)
         return 2

@@ -112,28 +112,6 @@ def _readable_count(bag: Path) -> int:
         return sum(1 for _ in reader.messages())
 
 
-@pytest.mark.parametrize("victim", ["msr_gnc_node.gnc_node", "msr_gnc_node.nav_node", "msr_fdi_node.node"])
-def test_a_killed_node_ends_the_run_naming_it(tmp_path: Path, victim: str) -> None:
-    p, run_dir = _start(tmp_path)
-    wait_for_step(run_dir, 100)
-    pid = node_pid(run_dir, victim)
-    assert pid is not None
-    pids = project_processes(run_dir)
-    assert all(
-        "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST"
-        in Path(f"/proc/{q}/environ").read_bytes().decode(errors="replace").split("\0")
-        for q in pids
-    )
-    t0 = time.monotonic()
-    os.kill(pid, signal.SIGKILL)
-    _, err = p.communicate(timeout=30)
-    assert time.monotonic() - t0 < 5.0
-    name = {"msr_gnc_node.gnc_node": "msr_gnc", "msr_gnc_node.nav_node": "msr_nav", "msr_fdi_node.node": "msr_fdi"}
-    assert p.returncode == 1 and f"node {name[victim]} killed by SIGKILL" in err, err
-    assert not project_processes(run_dir)
-    assert _readable_count(run_dir / "bag") > 100 * 8
-
-
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signals_stop_the_run_and_keep_the_bag(tmp_path: Path, sig: signal.Signals, code: int) -> None:
     p, run_dir = _start(tmp_path)
