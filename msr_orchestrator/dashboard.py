@@ -27,7 +27,6 @@ import rclpy
 from nav_msgs.msg import Odometry
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rich.console import Console, RenderableType
@@ -37,19 +36,12 @@ from rosgraph_msgs.msg import Clock
 from msr_common import topics
 from msr_fdi_node.fdi import Validity
 from msr_interfaces.msg import FaultTruth, FdiStatus, NavSolution
-from msr_orchestrator.domain import LOCK_DIR
-from msr_orchestrator.live_view import FaultView, StatusView, ViewState, leased_domains, render, save_frame
+from msr_orchestrator.domain import LOCK_DIR, leased_domains
+from msr_orchestrator.live_view import FaultView, StatusView, ViewState, render, save_frame
+from msr_ros import qos
 from msr_ros.convert import FAULT_TYPE_CODES, from_stamp
 from msr_ros.environment import require_localhost, ros_environment
 
-VIEW_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.BEST_EFFORT,
-    durability=DurabilityPolicy.VOLATILE,
-)
-"""Subscriptions of a live view: a best-effort reader matches the graph's reliable writers but never
-acknowledges, so a slow view loses samples instead of holding back the lockstep."""
 MAX_DOMAIN_ID = 232
 """Largest ROS_DOMAIN_ID Fast DDS can map to ports on Linux."""
 FRAME_PERIOD_S = 0.25
@@ -174,13 +166,13 @@ class DashboardNode(Node):
     def __init__(self, state: ViewState) -> None:
         super().__init__("msr_dashboard")
         self.state = state
-        self.create_subscription(Clock, topics.CLOCK, self._on_clock, VIEW_QOS)
-        self.create_subscription(Odometry, topics.TRUTH_RELATIVE, self._on_relative, VIEW_QOS)
+        self.create_subscription(Clock, topics.CLOCK, self._on_clock, qos.VIEW)
+        self.create_subscription(Odometry, topics.TRUTH_RELATIVE, self._on_relative, qos.VIEW)
         self.nav_subscription: Subscription | None = self.create_subscription(
-            NavSolution, topics.NAV_SOLUTION, self._on_nav, VIEW_QOS
+            NavSolution, topics.NAV_SOLUTION, self._on_nav, qos.VIEW
         )
-        self.create_subscription(FdiStatus, topics.FDI_STATUS, self._on_status, VIEW_QOS)
-        self.create_subscription(FaultTruth, topics.FAULT_TRUTH, self._on_fault, VIEW_QOS)
+        self.create_subscription(FdiStatus, topics.FDI_STATUS, self._on_status, qos.VIEW)
+        self.create_subscription(FaultTruth, topics.FAULT_TRUTH, self._on_fault, qos.VIEW)
 
     def _on_clock(self, msg: Clock) -> None:
         self.state.on_clock(from_stamp(msg.clock), time.monotonic())

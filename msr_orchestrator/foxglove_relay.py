@@ -24,9 +24,9 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from msr_common import topics
-from msr_orchestrator.dashboard import VIEW_QOS, UsageError, domain_id_arg, resolve_domain, ros_session
-from msr_orchestrator.recorder import _STAMPED_FIRST, _TIME, _import_type
-from msr_ros.msgdefs import schema_text
+from msr_orchestrator.dashboard import UsageError, domain_id_arg, resolve_domain, ros_session
+from msr_ros import qos
+from msr_ros.msgdefs import import_type, log_time_ns, schema_text
 
 HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
@@ -47,19 +47,14 @@ class RelayNode(Node):
         self.clock_ns: int | None = None
         self.channels = {t.name: channel_for(t) for t in topics.TOPICS}
         for t in topics.TOPICS:
-            self.create_subscription(_import_type(t.type), t.name, self._callback(t), VIEW_QOS, raw=True)
+            self.create_subscription(import_type(t.type), t.name, self._callback(t), qos.VIEW, raw=True)
 
     def _callback(self, topic: topics.Topic) -> Callable[[bytes], None]:
         channel = self.channels[topic.name]
-        stamped = topic.type in _STAMPED_FIRST
         is_clock = topic.name == topics.CLOCK
 
         def on_message(data: bytes) -> None:
-            if stamped:
-                sec, nsec = _TIME.unpack_from(data, 4)  # after the 4-byte CDR encapsulation header
-                t_ns = sec * 1_000_000_000 + nsec
-            else:
-                t_ns = self.clock_ns or 0
+            t_ns = log_time_ns(topic.type, data, self.clock_ns or 0)
             if is_clock:
                 if self.clock_ns is not None and t_ns < self.clock_ns:
                     self.server.clear_session()

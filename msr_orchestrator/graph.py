@@ -153,6 +153,9 @@ class GraphRun:
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         self.write_params()
         self.progress_file.unlink(missing_ok=True)
+        # what a live view needs to join this run (msr-dashboard --domain-id N)
+        (self.run_dir / "ros_domain_id").write_text(f"{domain_id}\n")
+        print(f"{self.run_dir}: nodes on ROS_DOMAIN_ID={domain_id} (loopback only)", file=sys.stderr, flush=True)
         env = ros_environment(domain_id)
         # The recorder first: it subscribes to everything; the dynamics last, it starts time.
         order = [topics.RECORDER, *[n for n in self.nodes if n not in (topics.RECORDER, self.driver)], self.driver]

@@ -3,15 +3,13 @@
 :class:`ViewState` is updated with plain values taken from the graph's messages (sim times in
 integer nanoseconds, wall times in seconds of any monotonic clock) and :func:`render` turns it
 into one rich renderable, so a test can build a state from known messages and read the frame
-back as text. :func:`leased_domains` finds the ROS domains that running ``msr-run`` /
-``msr-replay`` commands hold, so a view can join one without being told its id.
+back as text.
 """
 
 from __future__ import annotations
 
 import io
 import math
-import os
 import re
 from collections import deque
 from dataclasses import dataclass
@@ -24,8 +22,6 @@ from rich.panel import Panel
 from rich.table import Table
 from rich.terminal_theme import SVG_EXPORT_THEME
 from rich.text import Text
-
-from msr_orchestrator.domain import LOCK_DIR
 
 Array = NDArray[np.float64]
 NS = 1_000_000_000
@@ -46,58 +42,6 @@ SVG_FORMAT = re.sub(r',\s*url\("[^"]+"\) format\("[^"]+"\)', "", CONSOLE_SVG_FOR
 """rich's SVG template without its web-font URLs: the file asks for no download (local Fira Code or monospace)."""
 BLOCKS = " ▁▂▃▄▅▆▇█"
 THRESHOLD_MARK = "╌"
-
-
-@dataclass(frozen=True)
-class Holder:
-    """A ROS domain leased by a running command of the project."""
-
-    domain_id: int
-    pid: int
-    command: str
-    """Its command line (``msr-run scenarios/stuck_open.yaml ...``), empty when unreadable."""
-
-
-def leased_domains(lock_dir: Path = LOCK_DIR, proc_locks: Path = Path("/proc/locks")) -> list[Holder]:
-    """Domains whose lease file under ``lock_dir`` is locked right now, by domain id.
-
-    Reads the kernel's lock table (``/proc/locks``: ``N: FLOCK ADVISORY WRITE PID MAJ:MIN:INODE ...``,
-    device numbers in hex) and matches it against the lock files' inodes, without touching a lock.
-    """
-    held: dict[tuple[int, int, int], int] = {}
-    try:
-        lines = proc_locks.read_text().splitlines()
-    except OSError:
-        return []
-    for line in lines:
-        parts = line.split()
-        if len(parts) < 6 or parts[1] != "FLOCK":  # "N: -> FLOCK ..." lines are waiters, not holders
-            continue
-        try:
-            major, minor, inode = parts[5].split(":")
-            held[(int(major, 16), int(minor, 16), int(inode))] = int(parts[4])
-        except ValueError:
-            continue
-    out = []
-    for path in lock_dir.glob("*.lock"):
-        try:
-            domain_id = int(path.stem)
-            st = path.stat()
-        except (ValueError, OSError):
-            continue
-        pid = held.get((os.major(st.st_dev), os.minor(st.st_dev), st.st_ino))
-        if pid is None:
-            continue
-        try:
-            raw = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
-            args = [a.decode(errors="replace") for a in raw if a]
-            # "python .venv/bin/msr-run SCENARIO ..." -> "msr-run SCENARIO ..."
-            start = next((i for i, a in enumerate(args) if Path(a).name.startswith("msr")), 0)
-            command = " ".join([Path(args[start]).name, *args[start + 1 :]]) if args else ""
-        except OSError:
-            command = ""
-        out.append(Holder(domain_id, pid, command))
-    return sorted(out, key=lambda h: h.domain_id)
 
 
 class RtfEstimator:

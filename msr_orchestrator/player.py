@@ -21,7 +21,7 @@ from pathlib import Path
 
 from msr_common import topics
 from msr_orchestrator.bag_reader import BagError, raw_messages
-from msr_orchestrator.recorder import _import_type
+from msr_ros.msgdefs import import_type
 from msr_ros.runtime import main_for
 from msr_ros.time_owner import TimeOwnerNode
 
@@ -58,7 +58,7 @@ class PlayerNode(TimeOwnerNode):
         self.pubs = {}
         for t in topics.TOPICS:
             if t.name in present:
-                self.pubs[t.name] = self.publisher(_import_type(t.type), t.name, stands_for=t.publisher)
+                self.pubs[t.name] = self.publisher(import_type(t.type), t.name, stands_for=t.publisher)
         self.last = len(self.steps) - 1
         self.t0_ns = self.steps[0][0][1]
         self.k = -1

@@ -8,7 +8,6 @@ SIGTERM the recorder drains what is still in flight, then closes the bag.
 
 from __future__ import annotations
 
-import struct
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -19,28 +18,11 @@ from std_msgs.msg import UInt64
 from msr_common import topics
 from msr_orchestrator.bag_writer import BagWriter
 from msr_ros import qos
-from msr_ros.msgdefs import schema_text, type_hash
+from msr_ros.msgdefs import import_type, log_time_ns, schema_text, type_hash
 from msr_ros.runtime import MsrNode, main_for
 
-# Types whose CDR payload starts with a builtin_interfaces/Time (a Header or Clock's clock).
-_STAMPED_FIRST = {
-    "rosgraph_msgs/msg/Clock",
-    "nav_msgs/msg/Odometry",
-    "geometry_msgs/msg/WrenchStamped",
-    "msr_interfaces/msg/ThrusterCommand",
-    "msr_interfaces/msg/NavSolution",
-    "msr_interfaces/msg/FaultTruth",
-    "msr_interfaces/msg/FdiStatus",
-}
-_TIME = struct.Struct("<iI")
 DRAIN_QUIET_S = 0.3
 DRAIN_MAX_S = 5.0
-
-
-def _import_type(type_name: str) -> type:
-    pkg, _, name = type_name.split("/")
-    module = __import__(f"{pkg}.msg", fromlist=[name])
-    return getattr(module, name)
 
 
 def qos_entries(profile: QoSProfile) -> list[dict[str, object]]:
@@ -71,26 +53,21 @@ class RecorderNode(MsrNode):
         for t in self.topics:
             self.subs.append(
                 self.create_subscription(
-                    _import_type(t.type), t.name, self._callback(t.name, t.type), qos.DATA, raw=True
+                    import_type(t.type), t.name, self._callback(t.name, t.type), qos.DATA, raw=True
                 )
             )
 
     def _callback(self, topic: str, type_name: str) -> Callable[[bytes], None]:
-        stamped = type_name in _STAMPED_FIRST
         is_clock = topic == topics.CLOCK
 
         def on_message(data: bytes) -> None:
             self.last_message = time.monotonic()
             if self.failed is not None or not self.registered:
                 return
-            if stamped:
-                sec, nsec = _TIME.unpack_from(data, 4)  # after the 4-byte CDR encapsulation header
-                t_ns = sec * 1_000_000_000 + nsec
-                if is_clock:
-                    self.clock_ns = t_ns
-                    self.clocks += 1
-            else:
-                t_ns = self.clock_ns
+            t_ns = log_time_ns(type_name, data, self.clock_ns)
+            if is_clock:
+                self.clock_ns = t_ns
+                self.clocks += 1
             try:
                 self.bag.write(topic, data, t_ns)
             except OSError as err:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import struct
 import sys
 from functools import cache
 from pathlib import Path
@@ -32,6 +33,35 @@ PRIMITIVES = {
     "wstring",
 }
 SEPARATOR = "=" * 80
+
+STAMPED_FIRST = frozenset(
+    {
+        "rosgraph_msgs/msg/Clock",
+        "nav_msgs/msg/Odometry",
+        "geometry_msgs/msg/WrenchStamped",
+        "msr_interfaces/msg/ThrusterCommand",
+        "msr_interfaces/msg/NavSolution",
+        "msr_interfaces/msg/FaultTruth",
+        "msr_interfaces/msg/FdiStatus",
+    }
+)
+"""Types whose CDR payload starts with a builtin_interfaces/Time (a Header, or Clock's clock)."""
+_TIME = struct.Struct("<iI")
+
+
+def import_type(type_name: str) -> type:
+    """The rclpy message class of ``pkg/msg/Type``."""
+    pkg, _, name = type_name.split("/")
+    module = __import__(f"{pkg}.msg", fromlist=[name])
+    return getattr(module, name)
+
+
+def log_time_ns(type_name: str, data: bytes, clock_ns: int) -> int:
+    """Log time of a serialized message: its leading stamp, or ``clock_ns`` (the latest /clock) if it has none."""
+    if type_name not in STAMPED_FIRST:
+        return clock_ns
+    sec, nsec = _TIME.unpack_from(data, 4)  # after the 4-byte CDR encapsulation header
+    return sec * 1_000_000_000 + nsec
 
 
 def _share_dirs() -> list[Path]:

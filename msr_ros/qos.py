@@ -22,6 +22,16 @@ READY = QoSProfile(
 )
 """Readiness announcements: latched, so the dynamics sees nodes that were ready first."""
 
+VIEW = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Subscriptions of a live view (dashboard, Foxglove relay): a best-effort reader matches the graph's
+reliable writers but never acknowledges, so a slow view loses samples instead of holding back the
+lockstep."""
+
 
 def qos_yaml(profile: QoSProfile) -> str:
     """The ``offered_qos_profiles`` entry rosbag2 writes for one publisher (Jazzy spelling)."""

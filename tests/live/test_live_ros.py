@@ -21,8 +21,7 @@ from rclpy.serialization import deserialize_message
 
 from msr_common import topics
 from msr_interfaces.msg import FdiStatus
-from msr_orchestrator.domain import DomainLease
-from msr_orchestrator.live_view import leased_domains
+from msr_orchestrator.domain import DomainLease, leased_domains
 from msr_ros.msgdefs import schema_text
 
 pytestmark = pytest.mark.graph

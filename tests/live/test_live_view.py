@@ -21,7 +21,6 @@ from msr_orchestrator.live_view import (
     RtfEstimator,
     StatusView,
     ViewState,
-    leased_domains,
     render,
     save_frame,
     spark_rows,
@@ -172,16 +171,16 @@ def test_status_view_names_the_validity_and_fault_view_the_kind() -> None:
 
 def test_leased_domains_finds_a_held_lease_and_its_holder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(domain, "LOCK_DIR", tmp_path)
-    assert leased_domains(tmp_path) == []
+    assert domain.leased_domains(tmp_path) == []
     lease = domain.DomainLease()
     try:
         (tmp_path / "7.lock").touch()  # a lease file nobody holds
-        found = leased_domains(tmp_path)
+        found = domain.leased_domains(tmp_path)
         assert [(h.domain_id, h.pid) for h in found] == [(lease.domain_id, os.getpid())]
         assert "pytest" in found[0].command
     finally:
         lease.release()
-    assert leased_domains(tmp_path) == []
+    assert domain.leased_domains(tmp_path) == []
 
 
 def test_frame_is_saved_as_svg_and_png(tmp_path: Path) -> None:
