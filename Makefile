@@ -4,7 +4,7 @@ VENV_STAMP := $(VENV)/.msr-venv
 IFACE_STAMP := $(VENV)/.msr-interfaces
 BIN := $(VENV)/bin
 
-.PHONY: demo test test-slow lint bench table1 clean
+.PHONY: demo test test-slow lint bench soak table1 clean
 
 demo: $(IFACE_STAMP)
 	$(BIN)/msr-run scenarios/stuck_open.yaml --out runs/demo
@@ -17,7 +17,10 @@ test-slow: $(IFACE_STAMP)
 	$(BIN)/python -m pytest -q -m slow
 
 bench: $(IFACE_STAMP)
-	$(BIN)/msr-bench graph
+	$(BIN)/msr-bench
+
+soak: $(IFACE_STAMP)
+	$(BIN)/python tools/soak.py --runs 20
 
 $(VENV_STAMP): pyproject.toml tools/requirements-ros.txt tools/bootstrap.sh
 	tools/bootstrap.sh venv

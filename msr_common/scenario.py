@@ -1,27 +1,59 @@
 """Scenario schema: every physical parameter of a run, with its unit in its name.
 
 A scenario is a YAML document validated by :func:`load_scenario`. Unknown keys, missing
-keys, wrong types and out-of-range values are refused with :class:`ScenarioError`, whose
-message names the dotted path of the field and the value that was given. The sources of
-the reference values are written beside them in ``scenarios/*.yaml`` and in the README.
+keys, duplicated keys, wrong types (no coercion: ``"0.1"``, ``true`` or ``2.5`` for an integer
+are refused) and out-of-range values are refused with :class:`ScenarioError`, whose message
+names the dotted path of the field and the value that was given. The sources of the reference
+values are written beside them in ``scenarios/*.yaml`` and in the README; the source or reason
+of each bound is written in the field's description (the docstring under it).
+
+A cross-field check writes each field it names as ``name=value``, with the name relative to its
+section; :func:`describe_validation_error` turns them into dotted paths (``time.duration_s=10``).
 """
 
 from __future__ import annotations
 
 import copy
+import itertools
+import math
+import re
+import reprlib
+import types
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal, Union, get_args, get_origin
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
 NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 Pos = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-Finite = Annotated[float, Field(allow_inf_nan=False)]
+Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
 
 N_THRUSTERS = 8
+MAX_RANGE_M = 10_000.0
+"""Largest relative distance (initial chaser position, capture point), m. Chosen: the emulator covers
+the close-range LIDAR phase (the reference approach starts at 20 m); 10 km bounds it generously."""
+MAX_STEPS = 1_000_000
+"""Largest number of control periods in a run: at 10 Hz, 27.8 h of sim time. Chosen: bounds the bag
+(about 1 kB per step on the eight recorded topics) and the memory of the in-process fast path."""
+MAX_SUBSTEPS = 1000
+"""Largest number of RK4 steps per control period (the reference uses 10). Chosen: bounds the CPU time
+of one step of the dynamics."""
+MAX_NAV_LATENCY_STEPS = 50
+"""Largest NAV latency in control periods: the FDI node keeps the last 64 commands by stamp
+(``COMMAND_HISTORY`` in msr_fdi_node/node.py) to match each sample's measurement instant."""
+MAX_DRAG_DENSITY_KGPM3 = 1e-7
+"""Largest atmospheric density at the target's altitude, kg/m³. Chosen: 10^6 times the reference
+exosphere (1e-13); above it drag on the chaser (~13 N at 3.4 km/s for 22 m² C_D A) rivals its 22 N
+thrusters and is no longer a perturbation of a rendezvous."""
+MAX_ORBIT_RATE_X_PERIOD = 0.1
+"""Largest n·Ts (orbital rate times control period): at least 63 control periods per orbit. Chosen:
+the discrete FDI and GNC models are Tustin/zero-order-hold images of the CW model over one period
+(the reference has n·Ts = 8.5e-5; tests/dynamics/test_dyn_cw.py flies n·Ts = 8.5e-3)."""
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$"
+"""A scenario name: it names the run folder (runs/<name>-<time>-seed<N>), so no path separators."""
 
 
 class ScenarioError(ValueError):
@@ -29,7 +61,13 @@ class ScenarioError(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, use_attribute_docstrings=True)
+
+    @field_validator("*", mode="after")
+    @classmethod
+    def _no_negative_zero(cls, v: Any) -> Any:
+        """-0.0 is 0.0: numpy refuses a uniform noise of half-width -0.0 (found by tests/hostile)."""
+        return 0.0 if isinstance(v, float) and v == 0.0 else v
 
 
 class FaultType(StrEnum):
@@ -41,125 +79,218 @@ class FaultType(StrEnum):
     LOSS_OF_EFFICIENCY = "loss_of_efficiency"
 
 
+def _whole(ratio: float) -> bool:
+    return math.isfinite(ratio) and abs(ratio - round(ratio)) <= 1e-9 * max(1.0, abs(ratio))
+
+
+def _norm(v: list[float]) -> float:
+    return math.sqrt(sum(c * c for c in v))
+
+
 class Time(_Strict):
-    control_period_s: Pos = 0.1
-    """Ts: NAV, guidance, control and FDI period (the paper's 0.1 s)."""
+    control_period_s: Annotated[float, Field(ge=1e-3, le=10.0, allow_inf_nan=False)] = 0.1
+    """Ts: NAV, guidance, control and FDI period, s (the paper's 0.1 s). Bounds chosen: 1 ms (1 kHz, faster than
+    the graph steps: 1.85 ms per step at --speed max) to 10 s (tests/dynamics/test_dyn_cw.py flies 10 s periods)."""
     integration_step_s: Pos = 0.01
-    """Fixed RK4 step of the dynamics; must divide the control period."""
-    duration_s: Pos
-    """Sim time at which the run ends."""
+    """Fixed RK4 step of the dynamics, s; must divide the control period into 1..MAX_SUBSTEPS (1000) steps."""
+    duration_s: Annotated[float, Field(gt=0.0, le=86_400.0, allow_inf_nan=False)]
+    """Sim time at which the run ends, s: a whole number of control periods, at most MAX_STEPS (10^6) of
+    them and at most one day (chosen: the reference approach takes 1400 s)."""
 
     @model_validator(mode="after")
     def _steps_divide(self) -> Time:
         ratio = self.control_period_s / self.integration_step_s
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        if not (_whole(ratio) and 1 <= round(ratio) <= MAX_SUBSTEPS):
             raise ValueError(
                 f"integration_step_s={self.integration_step_s} must divide control_period_s="
-                f"{self.control_period_s} into a whole number of steps"
+                f"{self.control_period_s} into a whole number of steps, 1 to {MAX_SUBSTEPS}"
             )
+        periods = self.duration_s / self.control_period_s
         if self.duration_s < self.control_period_s:
-            raise ValueError(f"duration_s={self.duration_s} is shorter than one control period")
+            raise ValueError(
+                f"duration_s={self.duration_s} is shorter than one control period control_period_s="
+                f"{self.control_period_s}"
+            )
+        if not _whole(periods):
+            raise ValueError(
+                f"duration_s={self.duration_s} must be a whole number of control periods control_period_s="
+                f"{self.control_period_s}"
+            )
+        if round(periods) > MAX_STEPS:
+            raise ValueError(
+                f"duration_s={self.duration_s} is {round(periods)} control periods of control_period_s="
+                f"{self.control_period_s}, more than {MAX_STEPS}"
+            )
         return self
 
 
 class Atmosphere(_Strict):
-    reference_density_kgpm3: NonNeg
-    reference_altitude_m: NonNeg
-    scale_height_m: Pos
+    reference_density_kgpm3: Annotated[float, Field(ge=0.0, le=2.0, allow_inf_nan=False)]
+    """Density at the reference altitude, kg/m³ (0 = no drag). Bound chosen: Earth's sea level (1.2)
+    and Mars' surface (0.02) are below 2; the density at the orbit is checked against
+    MAX_DRAG_DENSITY_KGPM3."""
+    reference_altitude_m: Annotated[float, Field(ge=0.0, le=1e7, allow_inf_nan=False)]
+    """Altitude of the reference density above the equatorial radius, m (chosen bound: 10,000 km)."""
+    scale_height_m: Annotated[float, Field(ge=1e3, le=1e6, allow_inf_nan=False)]
+    """Exponential scale height, m. Chosen bounds: 1 km to 1000 km (Mars' is 11 km at the surface and
+    about 30 km in the exosphere)."""
 
 
 class Mars(_Strict):
-    gm_m3ps2: Pos
-    equatorial_radius_m: Pos
-    j2: NonNeg
+    gm_m3ps2: Annotated[float, Field(ge=1e5, le=1e18, allow_inf_nan=False)]
+    """Gravitational parameter, m³/s² (Mars 4.28e13, JPL). Bounds: 1e5, below Phobos' 7.1e5, to 1e18, above
+    Jupiter's 1.27e17 (a vanishing GM leaves the target without orbital velocity and the LVLH frame undefined)."""
+    equatorial_radius_m: Annotated[float, Field(gt=0.0, le=1e8, allow_inf_nan=False)]
+    """Equatorial radius, m (Mars 3396.2 km). Bound: Jupiter's 71,492 km is the largest of a planet."""
+    j2: Annotated[float, Field(ge=0.0, le=0.1, allow_inf_nan=False)]
+    """Unnormalised J2 (Mars 1.96e-3). Bound chosen: Jupiter's 1.47e-2 is below 0.1."""
     atmosphere: Atmosphere
-    solar_pressure_npm2: NonNeg
-    """Solar radiation pressure at Mars' distance from the Sun."""
+    """Exponential atmosphere of the drag model."""
+    solar_pressure_npm2: Annotated[float, Field(ge=0.0, le=1e-2, allow_inf_nan=False)]
+    """Solar radiation pressure at Mars' distance from the Sun, N/m² (1.96e-6). Bound chosen: 1e-2, 5000
+    times Mercury's (tests/dynamics/test_dyn_integration.py magnifies it 1000 times to see it)."""
     sun_direction_inertial: Vec3
     """Unit vector from Mars to the Sun in the Mars inertial frame (held fixed over a run)."""
 
     @model_validator(mode="after")
     def _unit_sun(self) -> Mars:
-        n = sum(c * c for c in self.sun_direction_inertial) ** 0.5
+        n = _norm(self.sun_direction_inertial)
         if abs(n - 1.0) > 1e-6:
-            raise ValueError(f"sun_direction_inertial={self.sun_direction_inertial} must be a unit vector")
+            raise ValueError(
+                f"sun_direction_inertial={self.sun_direction_inertial} must be a unit vector (norm {n:.6g})"
+            )
         return self
 
 
 class Perturbations(_Strict):
     j2: bool = True
+    """Mars' J2 on both bodies (the gravity field's oblateness term)."""
     drag: bool = True
+    """Atmospheric drag on both bodies (exponential atmosphere)."""
     srp: bool = True
+    """Solar radiation pressure on both bodies (cannonball model)."""
 
 
 class Orbit(_Strict):
     """Target orbit: circular, given by altitude and orientation."""
 
-    altitude_m: Pos
-    inclination_deg: Annotated[float, Field(ge=0.0, le=180.0)]
-    raan_deg: Finite
-    argument_of_latitude_deg: Finite
-    """Target position along its orbit at t = 0."""
+    altitude_m: Annotated[float, Field(gt=0.0, le=1e9, allow_inf_nan=False)]
+    """Altitude above the equatorial radius, m (reference 500 km). Bound chosen: 10^6 km, beyond Mars'
+    sphere of influence (5.8e5 km)."""
+    inclination_deg: Annotated[float, Field(ge=0.0, le=180.0, allow_inf_nan=False)]
+    """Inclination, deg, 0 to 180 by definition."""
+    raan_deg: Annotated[float, Field(ge=-360.0, le=360.0, allow_inf_nan=False)]
+    """Right ascension of the ascending node, deg, within one turn either way."""
+    argument_of_latitude_deg: Annotated[float, Field(ge=-360.0, le=360.0, allow_inf_nan=False)]
+    """Target position along its orbit at t = 0, deg, within one turn either way."""
 
 
 class Body(_Strict):
-    mass_kg: Pos
-    drag_area_m2: NonNeg
-    drag_coefficient: NonNeg
-    srp_area_m2: NonNeg
-    reflectivity_coefficient: Annotated[float, Field(ge=0.0, le=2.0)]
-    """C_R of the cannonball model, 1 (absorbing) to 2 (mirror)."""
+    mass_kg: Annotated[float, Field(ge=0.1, le=1e6, allow_inf_nan=False)]
+    """Mass, kg. Chosen bounds: 0.1 kg to 1000 t (the sample container is 5 kg, the ISS 420 t)."""
+    drag_area_m2: Annotated[float, Field(ge=0.0, le=1e4, allow_inf_nan=False)]
+    """Cross-section for drag, m². Chosen bound: 10^4 m² (the ISS with its arrays is about 2500 m²)."""
+    drag_coefficient: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)]
+    """C_D (free-molecular flow 2 to 4). Chosen bound: 10."""
+    srp_area_m2: Annotated[float, Field(ge=0.0, le=1e4, allow_inf_nan=False)]
+    """Cross-section for solar radiation pressure, m² (same bound as drag_area_m2)."""
+    reflectivity_coefficient: Annotated[float, Field(ge=1.0, le=2.0, allow_inf_nan=False)]
+    """C_R of the cannonball model, 1 (absorbing) to 2 (mirror) by definition (C_R = 1 + reflectivity)."""
 
 
 class InitialState(_Strict):
     position_lvlh_m: Vec3
-    """Chaser position relative to the target, target LVLH frame (x V-bar, z R-bar)."""
+    """Chaser position relative to the target, target LVLH frame (x V-bar, z R-bar), m; at most
+    MAX_RANGE_M (10 km) from it."""
     velocity_lvlh_mps: Vec3
-    """Chaser velocity relative to the target, as seen in the rotating LVLH frame."""
+    """Chaser velocity relative to the target, as seen in the rotating LVLH frame, m/s; at most 10 m/s
+    (chosen: 500 times the reference closing speed)."""
     attitude_error_deg: Vec3 = [0.0, 0.0, 0.0]
-    """Rotation vector from the LVLH-aligned attitude to the initial chaser attitude."""
+    """Rotation vector from the LVLH-aligned attitude to the initial chaser attitude, deg; at most 180
+    (a larger rotation is the same attitude as a smaller one)."""
     rate_body_radps: Vec3 = [0.0, 0.0, 0.0]
-    """Chaser angular rate relative to LVLH, body frame."""
+    """Chaser angular rate relative to LVLH, body frame, rad/s; at most 1 rad/s (chosen: 57 deg/s, a
+    tumbling spacecraft)."""
+
+    @model_validator(mode="after")
+    def _magnitudes(self) -> InitialState:
+        for name, limit in (
+            ("position_lvlh_m", MAX_RANGE_M),
+            ("velocity_lvlh_mps", 10.0),
+            ("attitude_error_deg", 180.0),
+            ("rate_body_radps", 1.0),
+        ):
+            v = getattr(self, name)
+            if _norm(v) > limit:
+                raise ValueError(f"{name}={v} has norm {_norm(v):.6g}, more than {limit:g}")
+        return self
 
 
 class Chaser(Body):
     inertia_kgm2: Vec3
-    """Principal moments of inertia about the body axes."""
+    """Principal moments of inertia about the body axes, kg m²: each in [1, 1e9] (chosen bounds: below 1 kg m²
+    a 22 N thruster's torque spins the body faster than the RK4 step resolves) and each at most the sum of
+    the other two (a rigid body's moments satisfy the triangle inequality)."""
     initial: InitialState
+    """State at t = 0 relative to the target."""
+
+    @model_validator(mode="after")
+    def _physical_inertia(self) -> Chaser:
+        a, b, c = self.inertia_kgm2
+        if not all(1.0 <= x <= 1e9 for x in (a, b, c)):
+            raise ValueError(f"inertia_kgm2={self.inertia_kgm2} must each be in [1, 1e9]")
+        tol = 1e-9 * (a + b + c)
+        if a > b + c + tol or b > a + c + tol or c > a + b + tol:
+            raise ValueError(f"inertia_kgm2={self.inertia_kgm2} breaks the triangle inequality of principal moments")
+        return self
 
 
 class Delay(_Strict):
-    nominal_s: Pos = 0.1
-    """tau0 of eq. (7)."""
+    nominal_s: Annotated[float, Field(ge=1e-3, le=1.0, allow_inf_nan=False)] = 0.1
+    """tau0 of eq. (7), s, at most 10 control periods. Chosen bounds: 1 ms to 1 s (the paper's is Ts =
+    0.1 s); the first-order Padé model of the delay (eq. 8) is meant for delays of the order of Ts."""
     variation_bound_s: NonNeg = 0.03
-    """delta-bar of eq. (7): |delta(t)| <= delta-bar."""
-    correlation_time_s: Pos = 2.0
-    """delta(t) is a seeded, band-limited random signal with this correlation time."""
+    """delta-bar of eq. (7), s: |delta(t)| <= delta-bar, below nominal_s (the delay stays positive)."""
+    correlation_time_s: Annotated[float, Field(gt=0.0, le=1e4, allow_inf_nan=False)] = 2.0
+    """delta(t) is a seeded, band-limited random signal with this correlation time, s (chosen bound 10^4 s,
+    longer than any run of the reference length)."""
 
     @model_validator(mode="after")
     def _positive_delay(self) -> Delay:
         if self.variation_bound_s >= self.nominal_s:
-            raise ValueError(f"variation_bound_s={self.variation_bound_s} must be below nominal_s={self.nominal_s}")
+            raise ValueError(
+                f"variation_bound_s={self.variation_bound_s} must be below nominal_s (nominal_s={self.nominal_s})"
+            )
         return self
 
 
 class Thrusters(_Strict):
-    thrust_n: Pos
+    thrust_n: Annotated[float, Field(ge=1e-3, le=1e4, allow_inf_nan=False)]
+    """Thrust of each thruster fully open, N (reference 22 N). Chosen bounds: 1 mN (cold-gas micro-thrusters;
+    at 5e-324 N the allocator's normalisation overflows) to 10 kN."""
     positions_body_m: Annotated[list[Vec3], Field(min_length=N_THRUSTERS, max_length=N_THRUSTERS)]
+    """Thruster positions in the body frame, m, each within 100 m of the centre of mass (chosen bound;
+    the body is 2.5 x 2 x 2 m)."""
     directions_body: Annotated[list[Vec3], Field(min_length=N_THRUSTERS, max_length=N_THRUSTERS)]
     """Unit thrust direction of each thruster (the force on the chaser), body frame."""
     min_on_time_s: NonNeg = 0.015
+    """Minimum on-time of a pulse, s, at most one control period (the modulator's quantum)."""
     rise_time_s: NonNeg = 0.005
+    """Linear thrust ramp of each pulse, s, at most one control period."""
     rise_time_uncertainty_s: NonNeg = 0.002
-    """Each pulse's rise time is drawn uniformly in rise_time_s ± this."""
+    """Each pulse's rise time is drawn uniformly in rise_time_s ± this, s (at most rise_time_s)."""
     delay: Delay = Delay()
+    """Modulator delay of eq. (7)."""
 
     @model_validator(mode="after")
-    def _unit_directions(self) -> Thrusters:
+    def _geometry(self) -> Thrusters:
+        for i, p in enumerate(self.positions_body_m):
+            if _norm(p) > 100.0:
+                raise ValueError(f"positions_body_m.{i}={p} is more than 100 m from the centre of mass")
         for i, d in enumerate(self.directions_body):
-            n = sum(c * c for c in d) ** 0.5
+            n = _norm(d)
             if abs(n - 1.0) > 1e-6:
-                raise ValueError(f"directions_body[{i}]={d} must be a unit vector (norm {n:.6g})")
+                raise ValueError(f"directions_body.{i}={d} must be a unit vector (norm {n:.6g})")
         if self.rise_time_uncertainty_s > self.rise_time_s:
             raise ValueError(
                 f"rise_time_uncertainty_s={self.rise_time_uncertainty_s} exceeds rise_time_s={self.rise_time_s}"
@@ -168,45 +299,60 @@ class Thrusters(_Strict):
 
 
 class Nav(_Strict):
-    lidar_noise_m: NonNeg
-    """Half-width of the uniform LIDAR noise per axis."""
-    quaternion_noise_deg: NonNeg
-    """Half-width of the uniform small-angle noise per axis, both attitude estimates."""
-    latency_s: NonNeg = 0.1
-    """NAV-to-control delay; a whole number of control periods."""
+    lidar_noise_m: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
+    """Half-width of the uniform LIDAR noise per axis, m (reference 2 mm). Chosen bound: 1 m."""
+    quaternion_noise_deg: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)]
+    """Half-width of the uniform small-angle noise per axis, both attitude estimates, deg (reference 0.02).
+    Bound: 10 deg, where the small-angle noise model still holds (chosen)."""
+    latency_s: Annotated[float, Field(ge=0.0, le=500.0, allow_inf_nan=False)] = 0.1
+    """NAV-to-control delay, s: a whole number of control periods, at most MAX_NAV_LATENCY_STEPS (50)."""
 
 
 class Guidance(_Strict):
     capture_position_lvlh_m: Vec3
-    """Where the approach ends (the capture point), target LVLH frame."""
-    closing_speed_far_mps: Pos
-    """Closing speed at the start of the last 20 m."""
-    closing_speed_near_mps: Pos
-    """Closing speed at the capture point; the profile is linear in distance between the two."""
+    """Where the approach ends (the capture point), target LVLH frame, m; within MAX_RANGE_M (10 km) of the
+    target and at least 1 mm from the chaser's initial position (the approach needs an axis)."""
+    closing_speed_far_mps: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)]
+    """Closing speed at the start of the last 20 m, m/s (reference 2 cm/s). Chosen bound: 1 m/s."""
+    closing_speed_near_mps: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)]
+    """Closing speed at the capture point, m/s; the profile is linear in distance between the two."""
 
 
 class Control(_Strict):
-    translation_bandwidth_radps: Pos = 0.05
-    translation_damping: Pos = 0.9
-    attitude_bandwidth_radps: Pos = 0.3
-    attitude_damping: Pos = 0.9
+    translation_bandwidth_radps: Annotated[float, Field(ge=1e-5, allow_inf_nan=False)] = 0.05
+    """Translation loop (and estimator) bandwidth, rad/s, below the Nyquist rate π/Ts of the control period.
+    Floor chosen at 1e-5 rad/s, a hundredth of a low orbit's rate: at 1e-9 the estimator's Riccati
+    equation has no finite solution (found by tests/hostile)."""
+    translation_damping: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] = 0.9
+    """Translation loop damping ratio (chosen bound 10: far overdamped)."""
+    attitude_bandwidth_radps: Annotated[float, Field(ge=1e-5, allow_inf_nan=False)] = 0.3
+    """Attitude loop (and estimator) bandwidth, rad/s, below the Nyquist rate π/Ts; same floor as translation."""
+    attitude_damping: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] = 0.9
+    """Attitude loop damping ratio (chosen bound 10: far overdamped)."""
 
 
 class Fault(_Strict):
-    thruster: Annotated[int, Field(ge=1, le=N_THRUSTERS, strict=True)]
-    type: FaultType
+    thruster: Annotated[int, Field(ge=1, le=N_THRUSTERS)]
+    """Faulty thruster, 1..8 (the layout's index)."""
+    type: Annotated[FaultType, Field(strict=False)]
+    """Fault kind of eq. (30): stuck_open, stuck_closed, stuck_at (value = c) or loss_of_efficiency (value = psi)."""
     onset_s: NonNeg
-    duration_s: Pos
-    value: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
-    """c for stuck_at, psi for loss_of_efficiency (eq. 30); must be absent otherwise."""
+    """Sim time at which the fault starts, s; before the end of the run."""
+    duration_s: Annotated[float, Field(ge=1e-3, le=1e6, allow_inf_nan=False)]
+    """How long the fault lasts, s (it may outlast the run). Chosen bounds: 1 ms (shorter than the 15 ms
+    minimum on-time it has no effect, and onset + duration must differ from the onset) to 10^6 s."""
+    value: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] | None = None
+    """c for stuck_at, psi for loss_of_efficiency (eq. 30), a fraction in [0, 1]; must be absent otherwise."""
 
     @model_validator(mode="after")
     def _value_matches_type(self) -> Fault:
         needs = self.type in (FaultType.STUCK_AT, FaultType.LOSS_OF_EFFICIENCY)
         if needs and self.value is None:
-            raise ValueError(f"value is required for type {self.type.value}")
+            raise ValueError(f"value=None: a value is required for type={self.type.value}")
         if not needs and self.value is not None:
-            raise ValueError(f"value={self.value} is only meaningful for stuck_at and loss_of_efficiency")
+            raise ValueError(
+                f"value={self.value} is only meaningful for stuck_at and loss_of_efficiency, not type={self.type.value}"
+            )
         return self
 
     @property
@@ -214,11 +360,17 @@ class Fault(_Strict):
         return self.onset_s + self.duration_s
 
 
+Eigenvalue = Annotated[float, Field(ge=-1e3, le=-1e-3, allow_inf_nan=False)]
+"""An observer eigenvalue, rad/s. Chosen bounds: -1000 to -0.001 rad/s (the start-up arming time is six
+time constants of the slowest, 6/0.001 s = 100 min)."""
+
+
 class Fdi(_Strict):
     """FDI design and run-time settings (section 3.2)."""
 
     design: Literal["paper", "improved"] = "paper"
-    eigenvalues: Annotated[list[float], Field(min_length=9, max_length=9)] = [
+    """'paper': the paper's eigenvalues (section 2.3); 'improved': Remark 1's optimised ones (design.py)."""
+    eigenvalues: Annotated[list[Eigenvalue], Field(min_length=9, max_length=9)] = [
         -0.50,
         -0.51,
         -0.52,
@@ -229,54 +381,131 @@ class Fdi(_Strict):
         -0.57,
         -0.58,
     ]
-    """Observer eigenvalues, rad/s (all near -0.5 in the paper), distinct and negative."""
-    threshold_m: Pos = 0.01
-    """J_T of decision (32)."""
+    """Observer eigenvalues, rad/s (all near -0.5 in the paper), each in [-1000, -0.001], distinct by at
+    least 1e-6 relative, and away from the Padé pole -2/tau0 of the model (eq. 23 is undefined there)."""
+    threshold_m: Annotated[float, Field(gt=0.0, le=1e3, allow_inf_nan=False)] = 0.01
+    """J_T of decision (32), m. Chosen bound: 1 km, beyond any residual of a 10 km approach."""
     window_samples: Annotated[int, Field(ge=1, le=10000)] = 20
-    """N of isolation (33)."""
+    """N of isolation (33), samples (chosen bound 10^4: 1000 s at 10 Hz)."""
     confirmation_samples: Annotated[int, Field(ge=1, le=10000)] = 10
-    """N_c of eq. (34)."""
+    """N_c of eq. (34), samples (chosen bound 10^4)."""
     combination: Literal["smallest", "single", "vote"] = "vote"
+    """How the three residuals' isolation indices are combined (section 3.3: majority vote)."""
     single_residual: Annotated[int, Field(ge=1, le=3)] = 1
-    """Residual used when combination is 'single'."""
-    min_rate: NonNeg = 0.0
-    """Remark 3: thrusters whose windowed mean open rate is below this are left out (0 = off)."""
+    """Residual used when combination is 'single', 1..3 (there are three)."""
+    min_rate: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.0
+    """Remark 3: thrusters whose windowed mean open rate is below this are left out (0 = off); an open
+    rate is a fraction in [0, 1]."""
     isolation: Literal["correlation", "direction"] = "correlation"
+    """'correlation': eq. (33); 'direction': the estimated fault force against each thruster's direction."""
 
     @model_validator(mode="after")
     def _stable_distinct(self) -> Fdi:
-        if any(e >= 0 for e in self.eigenvalues):
-            raise ValueError(f"eigenvalues={self.eigenvalues} must all be negative")
-        if len(set(self.eigenvalues)) != len(self.eigenvalues):
-            raise ValueError(f"eigenvalues={self.eigenvalues} must be distinct")
+        ev = sorted(self.eigenvalues)
+        for a, b in itertools.pairwise(ev):
+            if b - a < 1e-6 * max(abs(a), abs(b)):
+                raise ValueError(f"eigenvalues={self.eigenvalues} must be distinct ({a} and {b} are not)")
         return self
 
 
 class Scenario(_Strict):
-    name: str
-    description: str = ""
-    seed: Annotated[int, Field(ge=0, le=2**32 - 1, strict=True)] = 0
+    name: Annotated[str, Field(pattern=NAME_PATTERN)]
+    """Scenario name (letters, digits, '_', '.', '-'; at most 100): it names the run folder."""
+    description: Annotated[str, Field(max_length=10_000, pattern=r"^[^\x00-\x08\x0b\x0c\x0e-\x1f]*$")] = ""
+    """Free text, at most 10,000 characters, no control characters but tab and newlines: it travels as a
+    ROS string parameter, a C string (a NUL would cut it short in the nodes)."""
+    seed: Annotated[int, Field(ge=0, le=2**32 - 1)] = 0
+    """Seed of every random stream of the run, 0..2^32-1 (numpy's SeedSequence entropy of one word)."""
     time: Time
+    """Periods and duration of the run."""
     mars: Mars
+    """The central body: gravity, atmosphere, solar pressure."""
     perturbations: Perturbations = Perturbations()
+    """Which perturbations the dynamics applies."""
     orbit: Orbit
+    """The target's circular orbit."""
     target: Body
+    """The orbiting sample container (passive)."""
     chaser: Chaser
+    """The chaser spacecraft, its inertia and initial state."""
     thrusters: Thrusters
+    """The chaser's 8 thrusters and their modulator."""
     nav: Nav
+    """Sensor errors and latency of the NAV solution."""
     guidance: Guidance
+    """The approach profile to the capture point."""
     control: Control = Control()
+    """The 6-DOF PD controller."""
     fault: Fault | None
+    """The injected thruster fault, or null for a fault-free run."""
     fdi: Fdi = Fdi()
+    """FDI design and run-time settings."""
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
+        from msr_common.cw import mean_motion  # cw imports this module
+
         ts = self.time.control_period_s
         steps = self.nav.latency_s / ts
-        if abs(steps - round(steps)) > 1e-9:
-            raise ValueError(f"nav.latency_s={self.nav.latency_s} must be a whole number of control periods ({ts} s)")
+        if not _whole(steps) or round(steps) > MAX_NAV_LATENCY_STEPS:
+            raise ValueError(
+                f"nav.latency_s={self.nav.latency_s} must be a whole number of control periods "
+                f"(time.control_period_s={ts}), at most {MAX_NAV_LATENCY_STEPS}"
+            )
         if self.fault is not None and self.fault.onset_s >= self.time.duration_s:
             raise ValueError(f"fault.onset_s={self.fault.onset_s} is not before time.duration_s={self.time.duration_s}")
+        th = self.thrusters
+        for name in ("min_on_time_s", "rise_time_s"):
+            if getattr(th, name) > ts:
+                raise ValueError(
+                    f"thrusters.{name}={getattr(th, name)} is longer than one control period "
+                    f"(time.control_period_s={ts})"
+                )
+        if th.delay.nominal_s > 10 * ts:
+            raise ValueError(
+                f"thrusters.delay.nominal_s={th.delay.nominal_s} is more than 10 control periods "
+                f"(time.control_period_s={ts})"
+            )
+        for name in ("translation_bandwidth_radps", "attitude_bandwidth_radps"):
+            bw = getattr(self.control, name)
+            if bw * ts >= math.pi:
+                raise ValueError(
+                    f"control.{name}={bw} is not below the Nyquist rate pi/Ts of time.control_period_s={ts}"
+                )
+        capture, start = self.guidance.capture_position_lvlh_m, self.chaser.initial.position_lvlh_m
+        if _norm(capture) > MAX_RANGE_M:
+            raise ValueError(f"guidance.capture_position_lvlh_m={capture} is more than {MAX_RANGE_M:g} m away")
+        if _norm([a - b for a, b in zip(capture, start, strict=True)]) < 1e-3:
+            raise ValueError(
+                f"guidance.capture_position_lvlh_m={capture} is within 1 mm of chaser.initial.position_lvlh_m={start}"
+            )
+        n = mean_motion(self.mars.gm_m3ps2, self.mars.equatorial_radius_m + self.orbit.altitude_m)
+        if n * ts > MAX_ORBIT_RATE_X_PERIOD:
+            raise ValueError(
+                f"time.control_period_s={ts} is {n * ts:.3g} radians of the orbit (mars.gm_m3ps2="
+                f"{self.mars.gm_m3ps2}, mars.equatorial_radius_m={self.mars.equatorial_radius_m}, "
+                f"orbit.altitude_m={self.orbit.altitude_m}), more than {MAX_ORBIT_RATE_X_PERIOD}"
+            )
+        atm = self.mars.atmosphere
+        if atm.reference_density_kgpm3 > 0:
+            log_rho = (
+                math.log(atm.reference_density_kgpm3)
+                - (self.orbit.altitude_m - atm.reference_altitude_m) / atm.scale_height_m
+            )
+            if log_rho > math.log(MAX_DRAG_DENSITY_KGPM3):
+                raise ValueError(
+                    f"mars.atmosphere.reference_density_kgpm3={atm.reference_density_kgpm3} gives "
+                    f"{math.exp(min(log_rho, 700.0)):.3g} kg/m3 at orbit.altitude_m={self.orbit.altitude_m} "
+                    f"(mars.atmosphere.reference_altitude_m={atm.reference_altitude_m}, "
+                    f"mars.atmosphere.scale_height_m={atm.scale_height_m}), more than {MAX_DRAG_DENSITY_KGPM3:g}"
+                )
+        pade_pole = -2.0 / th.delay.nominal_s
+        for lam in self.fdi.eigenvalues:
+            if abs(lam - pade_pole) < 1e-6 * abs(pade_pole):
+                raise ValueError(
+                    f"fdi.eigenvalues={self.fdi.eigenvalues} holds {lam}, the Padé pole -2/tau0 of "
+                    f"thrusters.delay.nominal_s={th.delay.nominal_s}"
+                )
         return self
 
     @property
@@ -293,22 +522,63 @@ class Scenario(_Strict):
         return round(self.time.duration_s / self.time.control_period_s)
 
 
-def _describe(err: ValidationError) -> str:
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxdict, _REPR.maxlist, _REPR.maxtuple, _REPR.maxset = 2, 4, 6, 6, 4
+_REPR.maxstring, _REPR.maxother, _REPR.maxlong = 80, 80, 40
+MAX_GIVEN_CHARS = 120
+
+
+def given_repr(value: Any) -> str:
+    """A bounded ``repr`` of a given value for an error message (never raises, at most MAX_GIVEN_CHARS)."""
+    try:
+        text = _REPR.repr(value)
+    except ValueError:  # an int too long for str() (sys.int_info.default_max_str_digits)
+        return f"<{type(value).__name__} too long to print>"
+    return text if len(text) <= MAX_GIVEN_CHARS else text[: MAX_GIVEN_CHARS - 3] + "..."
+
+
+def _section_at(loc: tuple[Any, ...], root: type[BaseModel]) -> type[BaseModel] | None:
+    """The model class of the section at ``loc`` (a pydantic error location, list indices included), or None."""
+    ann: Any = root
+    for part in loc:
+        if isinstance(part, int) and get_origin(ann) is list:
+            ann = get_args(ann)[0]
+        elif (
+            isinstance(part, str) and isinstance(ann, type) and issubclass(ann, BaseModel) and part in ann.model_fields
+        ):
+            ann = ann.model_fields[part].annotation
+        else:
+            return None
+        while get_origin(ann) is Annotated:
+            ann = get_args(ann)[0]
+        if get_origin(ann) in (Union, types.UnionType):
+            ann = next((a for a in get_args(ann) if a is not type(None)), ann)
+    return ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+
+
+def describe_validation_error(err: ValidationError, root: type[BaseModel]) -> str:
+    """One line per error of ``err`` (a validation of ``root``), joined by '; ', each naming its dotted path."""
     lines = []
     for e in err.errors():
-        path = ".".join(str(p) for p in e["loc"]) or "(document)"
-        given = e.get("input")
+        loc = tuple(e["loc"])
+        path = ".".join(p if isinstance(p, str) and p.isprintable() else given_repr(p) for p in map(str, loc))
+        path = path or "(document)"
+        given = given_repr(e.get("input"))
         msg = e["msg"]
         if e["type"] == "missing":
             lines.append(f"{path}: missing (required field)")
         elif e["type"] == "extra_forbidden":
-            lines.append(f"{path}: unknown field (given {given!r})")
+            lines.append(f"{path}: unknown field (given {given})")
         elif e["type"] == "value_error":
-            # raised by a cross-field check, whose message names the fields and their values
-            where = "" if path == "(document)" else f"{path}: "
-            lines.append(f"{where}{msg.removeprefix('Value error, ')}")
+            # a cross-field check: it writes the fields it names as name=value, relative to its section
+            text = msg.removeprefix("Value error, ")
+            section = _section_at(loc, root)
+            if loc and section is not None:
+                names = "|".join(sorted(section.model_fields, key=len, reverse=True))
+                text = re.sub(rf"(?<![\w.])({names})(?=(\.\d+)?=)", rf"{path}.\1", text)
+            lines.append(text)
         else:
-            lines.append(f"{path}: {msg} (given {given!r})")
+            lines.append(f"{path}: {msg} (given {given})")
     return "; ".join(lines)
 
 
@@ -319,7 +589,97 @@ def scenario_from_mapping(data: Any, source: str = "scenario") -> Scenario:
     try:
         return Scenario.model_validate(data)
     except ValidationError as err:
-        raise ScenarioError(f"{source}: {_describe(err)}") from None
+        raise ScenarioError(f"{source}: {describe_validation_error(err, Scenario)}") from None
+
+
+class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
+    """The safe loader (libyaml's parser when PyYAML has it: 10 times faster) that refuses a key given twice
+    in one mapping (PyYAML keeps the last silently) and reads ``1e-3`` as a number (YAML 1.2; PyYAML's
+    YAML 1.1 rule needs a dot and gives a string)."""
+
+    yaml_implicit_resolvers: ClassVar[dict[Any, list[Any]]] = {
+        k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                duplicate = key in seen
+            except TypeError:
+                continue  # an unhashable key: the base class reports it
+            if duplicate:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {given_repr(key)} is given twice", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)[eE][-+]?[0-9]+$"), list("-+0123456789.")
+)
+
+
+class _QuotingDumper(yaml.SafeDumper):
+    """``yaml.SafeDumper`` that quotes every string the loader above or rcl (the ROS parameter-file
+    parser) would read as a number: ``1e3``, ``-.5``, ``inf``, ``nan``. Without it a scenario named
+    ``inf`` or described as ``1e3`` passed validation and every node refused its parameters."""
+
+    yaml_implicit_resolvers: ClassVar[dict[Any, list[Any]]] = {
+        k: list(v) for k, v in yaml.SafeDumper.yaml_implicit_resolvers.items()
+    }
+
+
+_QuotingDumper.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?([0-9][0-9_]*\.?[0-9_]*|\.[0-9][0-9_]*)([eE][-+]?[0-9]+)?$|^[-+]?(inf(inity)?|nan)$", re.I),
+    list("-+0123456789.iInN"),
+)
+
+
+def dump_yaml(data: Any, **options: Any) -> str:
+    """YAML text of ``data`` that reads back as written, with the project's loader and with rcl.
+
+    ``options`` go to ``yaml.dump`` (e.g. ``default_flow_style``, ``width``)."""
+    return yaml.dump(data, Dumper=_QuotingDumper, **{"sort_keys": False, **options})
+
+
+MAX_DOCUMENT_BYTES = 1_000_000
+"""Largest YAML document read (a scenario is about 5 kB): bounds parsing time and memory."""
+
+
+def parse_yaml(text: str, where: str) -> Any:
+    """Parse one YAML document, or raise :class:`ScenarioError` naming ``where`` and the problem."""
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)
+    except yaml.YAMLError as err:
+        raise ScenarioError(f"{where}: not valid YAML ({' '.join(str(err).split())})") from None
+    except RecursionError:
+        raise ScenarioError(f"{where}: not valid YAML (nested too deeply)") from None
+    except ValueError as err:  # e.g. an integer literal longer than Python converts
+        raise ScenarioError(f"{where}: not valid YAML ({err})") from None
+
+
+def read_yaml_file(path: str | Path, what: str = "scenario") -> Any:
+    """Read and parse a YAML file (UTF-8, at most MAX_DOCUMENT_BYTES), or raise :class:`ScenarioError`."""
+    p = Path(path)
+    try:
+        if p.is_dir():
+            raise ScenarioError(f"{p}: cannot read {what} (is a directory)")
+        raw = p.read_bytes()
+    except OSError as err:
+        raise ScenarioError(f"{p}: cannot read {what} ({err.strerror})") from None
+    except ValueError as err:  # a NUL byte in the path
+        raise ScenarioError(f"{given_repr(str(p))}: cannot read {what} ({err})") from None
+    if len(raw) > MAX_DOCUMENT_BYTES:
+        raise ScenarioError(f"{p}: {what} is {len(raw)} bytes, more than {MAX_DOCUMENT_BYTES}")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioError(f"{p}: {what} is not UTF-8 text (byte {err.start})") from None
+    return parse_yaml(text, str(p))
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -330,11 +690,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     path = key.strip().split(".")
     if not all(path):
         raise ScenarioError(f"override {text!r}: empty component in key {key!r}")
-    try:
-        value = yaml.safe_load(raw)
-    except yaml.YAMLError as err:
-        raise ScenarioError(f"override {text!r}: value is not valid YAML ({err})") from None
-    return path, value
+    return path, parse_yaml(raw, f"override {text!r}: value")
 
 
 def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
@@ -353,25 +709,15 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
             else:
                 where = ".".join(path[: i + 1])
                 raise ScenarioError(f"override {text!r}: {where} is not a section of the scenario")
-        if not isinstance(node, dict):
-            raise ScenarioError(f"override {text!r}: {'.'.join(path[:-1])} is not a section")
         node[path[-1]] = value
     return out
 
 
 def read_scenario_mapping(path: str | Path) -> dict[str, Any]:
     """Parse a scenario YAML file into a mapping, or raise :class:`ScenarioError`."""
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as err:
-        raise ScenarioError(f"{p}: cannot read scenario ({err.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ScenarioError(f"{p}: not valid YAML ({err})") from None
+    data = read_yaml_file(path, "scenario")
     if not isinstance(data, dict):
-        raise ScenarioError(f"{p}: the document must be a mapping of fields, got {type(data).__name__}")
+        raise ScenarioError(f"{path}: the document must be a mapping of fields, got {type(data).__name__}")
     return data
 
 

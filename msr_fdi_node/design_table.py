@@ -6,12 +6,12 @@ observer without the Padé augmentation; every figure is computed from the desig
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from msr_common.cli_args import Parser, existing_file, override
 from msr_common.scenario import ScenarioError, load_scenario
 from msr_fdi_node.design import DesignReport, improved_design, paper_design, plain_design
 
@@ -55,9 +55,9 @@ def markdown(reports: dict[str, DesignReport]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="msr-fdi-design", description=__doc__.split("\n")[0])
-    p.add_argument("scenario", type=Path, nargs="?", default=Path("scenarios/stuck_open.yaml"))
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p = Parser(prog="msr-fdi-design", description=__doc__.split("\n")[0])
+    p.add_argument("scenario", type=existing_file, nargs="?", default=Path("scenarios/stuck_open.yaml"))
+    p.add_argument("--set", dest="overrides", action="append", type=override, default=[], metavar="KEY=VALUE")
     p.add_argument("--text", action="store_true", help="print the full design reports instead")
     args = p.parse_args(argv)
     try:

@@ -1,141 +1,141 @@
-"""``msr-bench graph``: the node graph's real-time factor against the middleware's limit.
+"""``msr-bench``: one table of the project's speed figures, each beside its reference measured in the same run.
 
-Runs the reference scenario through the real graph at ``--speed max`` and, on the same
-topology (same processes, topics, message sizes, QoS, executor and lockstep), the bare chain
-of :mod:`msr_orchestrator.bare_chain` that does no computation; prints both real-time
-factors and their ratio. Figures, not a pass/fail test: the machine is shared and noisy.
+- the node graph's real-time factor at ``--speed max`` against the bare message chain of
+  :mod:`msr_orchestrator.bare_chain` on the same topology (same processes, topics, message sizes,
+  QoS, executor and lockstep, no computation);
+- the in-process fast path's real-time factor against the graph's;
+- the FDI per-sample time and the NAV-to-FDI latency in the graph paced at ``--speed``;
+- campaign throughput (runs per minute) with 1 and 2 workers;
+- recording: bytes per sim second and messages per wall second written, and the bag's size
+  without and with zstd chunk compression.
+
+Figures, not a pass/fail test: the machine is shared and noisy. ``--only`` picks some of them.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
+import os
 import platform
 import sys
 import tempfile
-import time
 from pathlib import Path
+from typing import Any
 
-import numpy as np
+from msr_common.cli_args import Parser, choices_list, existing_file, float_in, int_in, override
+from msr_common.scenario import ScenarioError, load_scenario
+from msr_orchestrator import bench_measures as m
 
-from msr_common import topics
-from msr_common.scenario import load_scenario
-from msr_orchestrator.graph import GraphRun
-from msr_ros.timing import read_timing
-
-BARE = "msr_orchestrator.bare_chain"
+PARTS = ("graph", "fast", "fdi", "campaign", "recording")
+FDI_OVERRIDES = ["time.duration_s=300", "fault.onset_s=200"]
+"""The paced FDI timing flies 300 s (thruster 1 stuck open at 200 s): 3001 samples."""
+CAMPAIGN_DURATION_S = 300.0
 
 
-def graph_rtf(scenario_path: Path, overrides: list[str], bare: bool, work: Path) -> dict[str, float]:
-    s = load_scenario(scenario_path, overrides=overrides)
-    run_dir = work / ("bare" if bare else "graph")
-    g = GraphRun(s, run_dir)
-    if bare:
-        g.modules = {n: BARE for n in topics.ALL_NODES}
-        # a bare node subscribes to /clock as bytes, which the sim-time clock's typed subscription forbids
-        g.extra_params = {n: {"use_sim_time": False} for n in topics.ALL_NODES}
-    t0 = time.monotonic()
-    prog = g.run()
-    wall = time.monotonic() - t0
-    stepping = prog.wall_now - prog.wall_start
-    sim = prog.step * s.time.control_period_s
-    return {
-        "sim_s": sim,
-        "stepping_wall_s": stepping,
-        "rtf": sim / stepping,
-        "total_wall_s": wall,
-        "ms_per_step": 1e3 * stepping / max(prog.step, 1),
+def measure(args: Any, work: Path) -> dict[str, Any]:
+    """Every figure of ``args.only``, as plain numbers (the ``--json`` output)."""
+    out: dict[str, Any] = {
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_implementation()} "
+        f"{platform.python_version()}",
+        "scenario": str(args.scenario),
+        "overrides": args.overrides,
     }
+    parts = args.only
+    if {"graph", "fast", "recording"} & set(parts):
+        best: dict[str, dict[str, Any]] = {}
+        for i in range(args.repeat):
+            for kind in ("bare", "graph") if "graph" in parts else ("graph",):
+                r = m.graph_rtf(args.scenario, args.overrides, kind == "bare", work / f"{kind}{i}")
+                if kind not in best or r["rtf"] > best[kind]["rtf"]:
+                    best[kind] = r
+        out["graph"] = best["graph"]
+        if "bare" in best:
+            out["bare_chain"] = best["bare"]
+    if "fast" in parts:
+        out["fast_path"] = max(
+            (m.fast_path_rtf(args.scenario, args.overrides) for _ in range(args.repeat)), key=lambda r: r["rtf"]
+        )
+    if "fdi" in parts:
+        out["fdi"] = m.fdi_timing(args.scenario, args.overrides or FDI_OVERRIDES, args.speed, work / "fdi")
+    if "campaign" in parts:
+        out["campaign"] = [
+            m.campaign_throughput(args.scenario, w, args.campaign_runs, CAMPAIGN_DURATION_S, work) for w in (1, 2)
+        ]
+    if "recording" in parts:
+        g = out["graph"]
+        out["recording"] = m.recording_figures(Path(g["bag"]), g["sim_s"], g["stepping_wall_s"])
+    return out
 
 
-def fdi_timing(scenario_path: Path, overrides: list[str], speed: float, work: Path) -> dict[str, float]:
-    """FDI per-sample time and NAV-publish to FDI-publish latency, paced at ``speed``, µs."""
-    s = load_scenario(scenario_path, overrides=overrides)
-    nav_file, fdi_file = work / "nav_timing.txt", work / "fdi_timing.txt"
-    g = GraphRun(
-        s,
-        work / "paced",
-        speed=speed,
-        extra_params={topics.NAV: {"run.timing_file": str(nav_file)}, topics.FDI: {"run.timing_file": str(fdi_file)}},
-    )
-    g.run()
-    nav, fdi = read_timing(nav_file), read_timing(fdi_file)
-    callback = np.array([d for _, d, _ in fdi.values()]) / 1e3
-    core = np.array([c for _, _, c in fdi.values()]) / 1e3
-    latency = np.array([w - nav[t][0] for t, (w, _, _) in fdi.items() if t in nav]) / 1e3
-    return {
-        "samples": float(len(callback)),
-        "callback_p50_us": float(np.percentile(callback, 50)),
-        "callback_p99_us": float(np.percentile(callback, 99)),
-        "core_p50_us": float(np.percentile(core, 50)),
-        "core_p99_us": float(np.percentile(core, 99)),
-        "latency_p50_us": float(np.percentile(latency, 50)),
-        "latency_p99_us": float(np.percentile(latency, 99)),
-        "speed": speed,
-        "sim_s": s.time.duration_s,
-    }
+def table(r: dict[str, Any]) -> list[str]:
+    """The figures as a markdown table: figure, value, the reference measured in the same run, ratio."""
+    rows = ["| figure | value | reference, same run | ratio |", "|---|---|---|---|"]
+    g, b = r.get("graph"), r.get("bare_chain")
+    if g is not None and b is not None:
+        rows.append(
+            f"| node graph, `--speed max`: real-time factor ({g['ms_per_step']:.2f} ms per step) | {g['rtf']:.1f} "
+            f"| bare message chain {b['rtf']:.1f} ({b['ms_per_step']:.2f} ms per step) | "
+            f"bare / graph = {b['rtf'] / g['rtf']:.2f} |"
+        )
+    if (f := r.get("fast_path")) is not None and g is not None:
+        rows.append(
+            f"| in-process fast path, one core: real-time factor | {f['rtf']:.0f} | node graph {g['rtf']:.1f} "
+            f"| fast / graph = {f['rtf'] / g['rtf']:.1f} |"
+        )
+        rows.append("| batched runner (many runs as arrays) | not implemented | | |")
+    if (d := r.get("fdi")) is not None:
+        rows.append(
+            f"| FDI per-sample time (`Fdi.step`, message, publish), paced {d['speed']:g}x, p50 / p99 "
+            f"| {d['callback_p50_us']:.0f} / {d['callback_p99_us']:.0f} µs "
+            f"| `Fdi.step` alone in the node {d['core_p50_us']:.0f} / {d['core_p99_us']:.0f} µs | |"
+        )
+        rows.append(
+            f"| NAV publish → FDI status publish latency, p50 / p99 "
+            f"| {d['latency_p50_us']:.0f} / {d['latency_p99_us']:.0f} µs | aim: p99 ≤ 5000 µs | |"
+        )
+    if (c := r.get("campaign")) is not None:
+        one, two = c
+        rows.append(
+            f"| campaign throughput, 2 workers ({two['runs']} runs of {CAMPAIGN_DURATION_S:g} s) "
+            f"| {two['runs_per_min']:.1f} runs/min | 1 worker {one['runs_per_min']:.1f} runs/min "
+            f"| {two['runs_per_min'] / one['runs_per_min']:.2f} |"
+        )
+    if (w := r.get("recording")) is not None and g is not None:
+        rows.append(f"| recording: bytes per sim second | {w['bytes_per_sim_s'] / 1e3:.1f} kB | | |")
+        rows.append(
+            f"| recording: messages written per wall second | {w['messages_per_wall_s']:.0f} "
+            f"| {w['messages']} messages in {g['stepping_wall_s']:.1f} s | |"
+        )
+        rows.append(
+            f"| bag of the run ({g['sim_s']:.0f} s of sim time), zstd chunks | {w['zstd_bytes'] / 1e6:.2f} MB "
+            f"| no compression {w['bytes'] / 1e6:.2f} MB | {w['zstd_ratio']:.2f} |"
+        )
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="msr-bench", description=__doc__.split("\n")[0])
-    p.add_argument(
-        "what",
-        choices=["graph", "fdi"],
-        help="graph: node graph vs bare message chain; fdi: FDI callback time and NAV-to-FDI latency",
-    )
-    p.add_argument("--scenario", type=Path, default=Path("scenarios/stuck_open.yaml"))
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--repeat", type=int, default=1, help="runs of each, the best is kept")
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--speed", type=float, default=10.0, help="fdi: pacing factor (default 10)")
+    p = Parser(prog="msr-bench", description=__doc__.split("\n")[0])
+    p.add_argument("--only", type=choices_list(PARTS), default=list(PARTS), help=f"some of {','.join(PARTS)}")
+    p.add_argument("--scenario", type=existing_file, default=Path("scenarios/stuck_open.yaml"))
+    p.add_argument("--set", dest="overrides", action="append", type=override, default=[], metavar="KEY=VALUE")
+    p.add_argument("--repeat", type=int_in(1, 100), default=1, help="runs of the graph and fast path, best kept")
+    p.add_argument("--speed", type=float_in(0.0, 1e4, lo_open=True), default=10.0, help="FDI timing: pacing factor")
+    p.add_argument("--campaign-runs", type=int_in(2, 8), default=8, help="runs of the throughput campaign")
+    p.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     args = p.parse_args(argv)
-    if args.what == "fdi":
-        overrides = args.overrides or ["time.duration_s=300", "fault.onset_s=200"]
-        with tempfile.TemporaryDirectory(prefix="msr-bench-") as tmp:
-            r = fdi_timing(args.scenario, overrides, args.speed, Path(tmp))
-        if args.json:
-            print(json.dumps(r))
-        else:
-            print(
-                f"msr-bench fdi ({platform.machine()}, {args.scenario} {' '.join(overrides)}, "
-                f"paced at {args.speed:g}x, "
-                f"{r['samples']:.0f} samples)"
-            )
-            print(
-                f"  Fdi.step (the pure core):                         p50 {r['core_p50_us']:.0f} us, "
-                f"p99 {r['core_p99_us']:.0f} us"
-            )
-            print(
-                f"  FDI per-sample time (Fdi.step + message + publish): p50 {r['callback_p50_us']:.0f} us, "
-                f"p99 {r['callback_p99_us']:.0f} us"
-            )
-            print(
-                f"  NAV publish -> FDI status publish latency:       p50 {r['latency_p50_us']:.0f} us, "
-                f"p99 {r['latency_p99_us']:.0f} us"
-            )
-        return 0
+    try:
+        load_scenario(args.scenario, overrides=args.overrides)  # refused here, before any node starts
+    except ScenarioError as err:
+        print(f"msr-bench: invalid scenario: {err}", file=sys.stderr)
+        return 2
     with tempfile.TemporaryDirectory(prefix="msr-bench-") as tmp:
-        best: dict[str, dict[str, float]] = {}
-        for i in range(args.repeat):
-            for kind in ("bare", "graph"):
-                r = graph_rtf(args.scenario, args.overrides, kind == "bare", Path(tmp) / f"{kind}{i}")
-                if kind not in best or r["rtf"] > best[kind]["rtf"]:
-                    best[kind] = r
-    out = {
-        "machine": f"{platform.machine()}, {platform.python_implementation()} {platform.python_version()}",
-        "graph": best["graph"],
-        "bare_chain": best["bare"],
-        "ratio_bare_over_graph": best["bare"]["rtf"] / best["graph"]["rtf"],
-    }
+        r = measure(args, Path(tmp))
     if args.json:
-        print(json.dumps(out))
+        print(json.dumps(r))
         return 0
-    g, b = best["graph"], best["bare"]
-    print(f"msr-bench graph ({out['machine']}, {args.scenario}, {g['sim_s']:.0f} s of sim time, best of {args.repeat})")
-    print(f"  {'':12} {'real-time factor':>17} {'ms per step':>12} {'stepping wall s':>16}")
-    print(f"  {'node graph':12} {g['rtf']:17.1f} {g['ms_per_step']:12.3f} {g['stepping_wall_s']:16.2f}")
-    print(f"  {'bare chain':12} {b['rtf']:17.1f} {b['ms_per_step']:12.3f} {b['stepping_wall_s']:16.2f}")
-    print(f"  bare chain / node graph = {out['ratio_bare_over_graph']:.2f} (1.0: at the middleware's limit)")
+    extra = f" {' '.join(args.overrides)}" if args.overrides else ""
+    print(f"msr-bench ({r['machine']}; {args.scenario}{extra}; best of {args.repeat})\n")
+    print("\n".join(table(r)))
     return 0
 
 

@@ -16,7 +16,6 @@ Exit codes: 0 done (failed runs included, they are in the table), 2 an invalid s
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import multiprocessing
@@ -31,10 +30,17 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from msr_common.scenario import ScenarioError, load_scenario
+from msr_common.cli_args import Parser, existing_file, output_dir, workers
+from msr_common.scenario import (
+    ScenarioError,
+    describe_validation_error,
+    given_repr,
+    load_scenario,
+    parse_override,
+    read_yaml_file,
+)
 from msr_orchestrator.inprocess import run_inprocess
 
 COLUMNS = [
@@ -63,38 +69,109 @@ COLUMNS = [
 is active) let any other threshold be evaluated from the rows: a threshold sweep without rerunning."""
 
 
+MAX_RUNS = 100_000
+"""Largest campaign: about 5 days of the fast path on 2 workers (15 runs per minute). Every run is
+validated before the first starts, so the bound also keeps that check short."""
+FAULT_KINDS_WITH_VALUE = ("stuck_at", "loss_of_efficiency")
+
+
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, use_attribute_docstrings=True)
+
+
+def _unique(name: str, items: list[Any], id_of: Any = repr) -> None:
+    """Refuse two items with the same id text (the run ids are built from ``:g`` formatted numbers)."""
+    seen: dict[str, Any] = {}
+    for i, x in enumerate(items):
+        key = id_of(x)
+        if key in seen:
+            raise ValueError(
+                f"{name}.{i}={given_repr(x)} is given twice: it and {given_repr(seen[key])} make the same run id "
+                f"({key})"
+            )
+        seen[key] = x
 
 
 class FaultKind(_Strict):
     type: Literal["stuck_open", "stuck_closed", "stuck_at", "loss_of_efficiency"]
-    value: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
+    """Fault kind of eq. (30), as in a scenario's ``fault.type``."""
+    value: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] | None = None
+    """c for stuck_at, psi for loss_of_efficiency, a fraction in [0, 1]; absent for the other kinds."""
+
+    @model_validator(mode="after")
+    def _value_matches_type(self) -> FaultKind:
+        needs = self.type in FAULT_KINDS_WITH_VALUE
+        if needs and self.value is None:
+            raise ValueError(f"value=None: a value is required for type={self.type}")
+        if not needs and self.value is not None:
+            raise ValueError(
+                f"value={self.value} is only meaningful for stuck_at and loss_of_efficiency, not type={self.type}"
+            )
+        return self
 
 
 class SeedRange(_Strict):
-    first: Annotated[int, Field(ge=0)]
-    count: Annotated[int, Field(ge=1, le=100000)]
+    first: Annotated[int, Field(ge=0, le=2**32 - 1)]
+    """First seed, a scenario seed 0..2^32-1."""
+    count: Annotated[int, Field(ge=1, le=MAX_RUNS)]
+    """Number of consecutive seeds, at most MAX_RUNS; the last, first + count - 1, is a scenario seed too."""
+
+    @model_validator(mode="after")
+    def _last_seed(self) -> SeedRange:
+        if self.first + self.count - 1 > 2**32 - 1:
+            raise ValueError(f"count={self.count} from first={self.first} goes past the largest seed 2^32-1")
+        return self
 
     def seeds(self) -> list[int]:
         return list(range(self.first, self.first + self.count))
 
 
 class Faults(_Strict):
-    thrusters: Annotated[list[Annotated[int, Field(ge=1, le=8)]], Field(min_length=1)]
+    thrusters: Annotated[list[Annotated[int, Field(ge=1, le=8)]], Field(min_length=1, max_length=8)]
+    """Faulty thrusters, 1..8, each once."""
     kinds: Annotated[list[FaultKind], Field(min_length=1)]
-    onsets_s: Annotated[list[Annotated[float, Field(ge=0.0)]], Field(min_length=1)]
-    duration_s: Annotated[float, Field(gt=0.0)]
+    """Fault kinds, each once."""
+    onsets_s: Annotated[list[Annotated[float, Field(ge=0.0, allow_inf_nan=False)]], Field(min_length=1)]
+    """Fault onsets, s, each once (each must be before the base scenario's end: checked run by run)."""
+    duration_s: Annotated[float, Field(ge=1e-3, le=1e6, allow_inf_nan=False)]
+    """How long each fault lasts, s (the scenario's fault.duration_s bounds)."""
     seeds: SeedRange
+    """Seeds of each fault case."""
+
+    @model_validator(mode="after")
+    def _distinct(self) -> Faults:
+        _unique("thrusters", self.thrusters)
+        _unique("kinds", self.kinds, lambda k: k.type + ("" if k.value is None else f"-v{k.value:g}"))
+        _unique("onsets_s", self.onsets_s, lambda x: f"on{x:g}")
+        return self
 
 
 class CampaignSpec(_Strict):
-    base: str
+    base: Annotated[str, Field(min_length=1)]
     """Base scenario file, relative to the spec file."""
     overrides: list[str] = []
     """KEY=VALUE applied to every run (validated like ``msr-run --set``)."""
     faults: Faults | None = None
+    """The fault cases: thrusters x kinds x onsets x seeds."""
     fault_free_seeds: SeedRange | None = None
+    """Seeds of the fault-free runs."""
+
+    @model_validator(mode="after")
+    def _size(self) -> CampaignSpec:
+        f, free = self.faults, self.fault_free_seeds
+        terms = []
+        if f is not None:
+            terms.append(
+                f"faults.thrusters ({len(f.thrusters)}) x faults.kinds ({len(f.kinds)}) x faults.onsets_s "
+                f"({len(f.onsets_s)}) x faults.seeds.count ({f.seeds.count})"
+            )
+        if free is not None:
+            terms.append(f"fault_free_seeds.count ({free.count})")
+        n = 0 if f is None else len(f.thrusters) * len(f.kinds) * len(f.onsets_s) * f.seeds.count
+        n += 0 if free is None else free.count
+        if n > MAX_RUNS:
+            raise ValueError(f"{' + '.join(terms)} = {n} runs, more than {MAX_RUNS}")
+        return self
 
 
 @dataclass(frozen=True)
@@ -113,25 +190,37 @@ class CampaignError(ValueError):
     """An invalid spec; the message names the file and the field."""
 
 
-def load_spec(path: Path) -> tuple[CampaignSpec, Path]:
+def load_spec(path: Path, require_base: bool = True) -> tuple[CampaignSpec, Path]:
+    """Read and validate a campaign spec; return it and its base scenario's resolved path.
+
+    Raises :class:`CampaignError` naming the file and the dotted field (``faults.kinds.1.value``).
+    ``require_base=False`` reads a campaign folder's copy of the spec, whose relative base path
+    points where the original spec was.
+    """
     try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as err:
-        raise CampaignError(f"{path}: cannot read the spec ({err.strerror})") from None
-    except yaml.YAMLError as err:
-        raise CampaignError(f"{path}: not valid YAML ({err})") from None
+        data = read_yaml_file(path, "campaign spec")
+    except ScenarioError as err:
+        raise CampaignError(str(err)) from None
     if not isinstance(data, dict):
-        raise CampaignError(f"{path}: the spec must be a mapping of fields")
+        raise CampaignError(f"{path}: the spec must be a mapping of fields, got {type(data).__name__}")
     try:
         spec = CampaignSpec.model_validate(data)
     except ValidationError as err:
-        fields = "; ".join(
-            f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']} (given {e.get('input')!r})" for e in err.errors()
-        )
-        raise CampaignError(f"{path}: {fields}") from None
-    base = (path.parent / spec.base).resolve()
+        raise CampaignError(f"{path}: {describe_validation_error(err, CampaignSpec)}") from None
+    for i, text in enumerate(spec.overrides):
+        try:
+            parse_override(text)
+        except ScenarioError as err:
+            raise CampaignError(f"{path}: overrides.{i}: {err}") from None
     if spec.faults is None and spec.fault_free_seeds is None:
         raise CampaignError(f"{path}: faults and fault_free_seeds are both absent: nothing to run")
+    try:
+        base = (path.parent / spec.base).resolve()
+        is_file = base.is_file()
+    except (OSError, ValueError) as err:  # a name too long, a NUL byte
+        raise CampaignError(f"{path}: base: {given_repr(spec.base)} is not a usable path ({err})") from None
+    if require_base and not is_file:
+        raise CampaignError(f"{path}: base: {given_repr(spec.base)} is not a file ({base})")
     return spec, base
 
 
@@ -358,7 +447,8 @@ def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local"
     return 0
 
 
-def _f(x: str) -> float | None:
+def optional_float(x: str) -> float | None:
+    """A results.csv cell as a number, None for an empty one."""
     return None if x in ("", "None") else float(x)
 
 
@@ -411,8 +501,8 @@ def aggregates_markdown(rows: list[dict[str, str]], planned: int) -> str:
         return (1, int(rest), "")
 
     for name, rs in sorted(groups.items(), key=lambda g: order(g[0])):
-        det = [x for r in rs if (x := _f(r["detection_time_s"])) is not None]
-        iso = [x for r in rs if (x := _f(r["isolation_time_s"])) is not None and r["correct"] == "True"]
+        det = [x for r in rs if (x := optional_float(r["detection_time_s"])) is not None]
+        iso = [x for r in rs if (x := optional_float(r["isolation_time_s"])) is not None and r["correct"] == "True"]
         lines.append(
             f"| {name} | {len(rs)} | {len(det)} | {sum(r['correct'] == 'True' for r in rs)} | "
             f"{_stats(det)} | {_stats(iso)} |"
@@ -421,43 +511,72 @@ def aggregates_markdown(rows: list[dict[str, str]], planned: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def roc_lines(faulty: list[dict[str, str]], free: list[dict[str, str]], hours: float) -> list[str]:
+ROC_FACTORS = (0.5, 0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.5, 2.0, 3.0)
+"""Thresholds of the sweep, as multiples of the campaign's J_T."""
+
+
+@dataclass(frozen=True)
+class RocPoint:
+    factor: float
+    """J_T over the scenario's J_T."""
+    threshold_m: float
+    detection_rate: float
+    false_alarm_runs: int
+    fault_free_runs: int
+    false_alarms_per_hour: float
+
+
+def roc_points(
+    faulty: list[dict[str, str]], free: list[dict[str, str]], hours: float, factors: tuple[float, ...] = ROC_FACTORS
+) -> list[RocPoint]:
     """Detection rate against false alarms for other thresholds, from the runs' largest norms.
 
     A fault run is detected at J when its largest armed ‖r‖ while the fault is active reaches J and
     none before the onset did; a fault-free run raises a false alarm when its largest armed ‖r‖ does.
+    Empty when there are no fault or no fault-free runs, or the rows predate ``max_fault_norm``.
     """
     if (
         not faulty
         or not free
-        or any(_f(r.get("max_fault_norm", "")) is None and r["detected"] == "True" for r in faulty)
+        or any(optional_float(r.get("max_fault_norm", "")) is None and r["detected"] == "True" for r in faulty)
     ):
         return []
     j_t = float(faulty[0]["threshold"])
-    before = np.array([_f(r["max_fault_free_norm"]) or 0.0 for r in faulty])
-    during = np.array([_f(r.get("max_fault_norm", "")) or 0.0 for r in faulty])
-    ff = np.array([_f(r["max_fault_free_norm"]) or 0.0 for r in free])
-    out = [
+    before = np.array([optional_float(r["max_fault_free_norm"]) or 0.0 for r in faulty])
+    during = np.array([optional_float(r.get("max_fault_norm", "")) or 0.0 for r in faulty])
+    ff = np.array([optional_float(r["max_fault_free_norm"]) or 0.0 for r in free])
+    points = []
+    for factor in factors:
+        j = factor * j_t
+        fa = int(np.sum(ff >= j))
+        det = float(np.mean((during >= j) & (before < j)))
+        points.append(RocPoint(factor, j, det, fa, int(ff.size), fa / hours if hours else float("nan")))
+    return points
+
+
+def roc_lines(faulty: list[dict[str, str]], free: list[dict[str, str]], hours: float) -> list[str]:
+    """:func:`roc_points` as a markdown table (no lines when there are none)."""
+    points = roc_points(faulty, free, hours)
+    if not points:
+        return []
+    return [
         "",
         "Threshold sweep (ROC) from the same runs:",
         "",
         "| J_T / scenario J_T | J_T (m) | detection rate | false-alarm runs (fault-free) | false alarms per hour |",
         "|---|---|---|---|---|",
+        *(
+            f"| {p.factor:g} | {p.threshold_m:.4g} | {p.detection_rate:.3f} | {p.false_alarm_runs}/{p.fault_free_runs} "
+            f"| {p.false_alarms_per_hour:.3f} |"
+            for p in points
+        ),
     ]
-    for factor in (0.5, 0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.5, 2.0, 3.0):
-        j = factor * j_t
-        det = float(np.mean((during >= j) & (before < j)))
-        fa = int(np.sum(ff >= j))
-        out.append(
-            f"| {factor:g} | {j:.4g} | {det:.3f} | {fa}/{ff.size} | {fa / hours if hours else float('nan'):.3f} |"
-        )
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="msr-campaign", description=__doc__.split("\n")[0])
-    p.add_argument("spec", type=Path, help="campaign spec YAML (see scenarios/campaigns/)")
-    p.add_argument("--out", type=Path, required=True, help="campaign folder (resumed when it exists)")
+    p = Parser(prog="msr-campaign", description=__doc__.split("\n")[0])
+    p.add_argument("spec", type=existing_file, help="campaign spec YAML (see scenarios/campaigns/)")
+    p.add_argument("--out", type=output_dir, required=True, help="campaign folder (resumed when it exists)")
     p.add_argument(
         "--engine",
         choices=["local", "dask"],
@@ -469,12 +588,9 @@ def main(argv: list[str] | None = None) -> int:
         metavar="ADDRESS",
         help="dask scheduler address (default: a LocalCluster on 127.0.0.1 with --workers workers)",
     )
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--workers", type=workers, default=2, help="worker processes (default 2)")
     p.add_argument("--list", action="store_true", help="print the run ids and exit")
     args = p.parse_args(argv)
-    if args.workers < 1:
-        print("msr-campaign: --workers must be >= 1", file=sys.stderr)
-        return 2
     try:
         if args.list:
             spec, _ = load_spec(args.spec)

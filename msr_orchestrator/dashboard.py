@@ -33,7 +33,7 @@ from rich.console import Console, RenderableType
 from rich.live import Live
 from rosgraph_msgs.msg import Clock
 
-from msr_common import topics
+from msr_common import cli_args, topics
 from msr_fdi_node.fdi import Validity
 from msr_interfaces.msg import FaultTruth, FdiStatus, NavSolution
 from msr_orchestrator.domain import LOCK_DIR, leased_domains
@@ -59,16 +59,6 @@ FAULT_KINDS = {code: name for name, code in FAULT_TYPE_CODES.items()}
 
 class UsageError(Exception):
     """A bad argument or a domain that cannot be chosen: exit 2 with this message."""
-
-
-def domain_id_arg(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--domain-id {text!r}: expected an integer 0..{MAX_DOMAIN_ID}") from None
-    if not 0 <= value <= MAX_DOMAIN_ID:
-        raise argparse.ArgumentTypeError(f"--domain-id {value}: expected an integer 0..{MAX_DOMAIN_ID}")
-    return value
 
 
 def resolve_domain(requested: int | None, prog: str) -> int:
@@ -203,6 +193,16 @@ def spark_columns_for(width: int) -> int:
     return max(10, min(200, width - 24))
 
 
+def add_domain_argument(p: argparse.ArgumentParser) -> None:
+    """``--domain-id N`` of a live view (default: the one a running msr-run / msr-replay holds)."""
+    p.add_argument(
+        "--domain-id",
+        type=cli_args.domain_id,
+        metavar="N",
+        help="ROS domain of the graph (default: the one a running msr-run / msr-replay holds)",
+    )
+
+
 def _triggered(state: ViewState, wait_for: str) -> bool:
     s = state.status
     if s is None:
@@ -211,13 +211,8 @@ def _triggered(state: ViewState, wait_for: str) -> bool:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="msr-dashboard", description=__doc__.split("\n")[0])
-    p.add_argument(
-        "--domain-id",
-        type=domain_id_arg,
-        metavar="N",
-        help="ROS domain of the graph (default: the one a running msr-run / msr-replay holds)",
-    )
+    p = cli_args.Parser(prog="msr-dashboard", description=__doc__.split("\n")[0])
+    add_domain_argument(p)
     p.add_argument("--once", action="store_true", help="print one frame after the first FDI status, then exit")
     p.add_argument(
         "--wait-for",
@@ -226,11 +221,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--duration",
-        type=float,
+        type=cli_args.positive_seconds,
         metavar="S",
         help="stop after S wall seconds (with --once: give up, exit 1)",
     )
-    p.add_argument("--width", type=int, metavar="COLUMNS", help="frame width (default: the terminal's)")
+    p.add_argument(
+        "--width", type=cli_args.int_in(40, 1000), metavar="COLUMNS", help="frame width (default: the terminal's)"
+    )
     p.add_argument(
         "--save",
         type=Path,

@@ -23,8 +23,8 @@ from foxglove.websocket import Capability, WebSocketServer
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
-from msr_common import topics
-from msr_orchestrator.dashboard import UsageError, domain_id_arg, resolve_domain, ros_session
+from msr_common import cli_args, topics
+from msr_orchestrator.dashboard import UsageError, add_domain_argument, resolve_domain, ros_session
 from msr_ros import qos
 from msr_ros.msgdefs import import_type, log_time_ns, schema_text
 
@@ -66,15 +66,10 @@ class RelayNode(Node):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="msr-foxglove", description=__doc__.split("\n")[0])
+    p = cli_args.Parser(prog="msr-foxglove", description=__doc__.split("\n")[0])
+    add_domain_argument(p)
     p.add_argument(
-        "--domain-id",
-        type=domain_id_arg,
-        metavar="N",
-        help="ROS domain of the graph (default: the one a running msr-run / msr-replay holds)",
-    )
-    p.add_argument(
-        "--port", type=int, default=DEFAULT_PORT, help=f"WebSocket port (default {DEFAULT_PORT}; 0: any free)"
+        "--port", type=cli_args.port, default=DEFAULT_PORT, help=f"WebSocket port (default {DEFAULT_PORT}; 0: any free)"
     )
     p.add_argument("--host", default=HOST, help=f"address to bind: only {HOST} is accepted")
     return p
@@ -86,8 +81,6 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.host != HOST:
             raise UsageError(f"--host {args.host}: this project serves on {HOST} only")
-        if not 0 <= args.port <= 65535:
-            raise UsageError(f"--port {args.port}: expected 0..65535")
         domain_id = resolve_domain(args.domain_id, prog)
     except UsageError as err:
         print(f"{prog}: {err}", file=sys.stderr)

@@ -23,12 +23,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from msr_common import topics
 from msr_common.flat_params import flatten
 from msr_common.progress import Progress, read_progress
-from msr_common.scenario import Scenario, scenario_to_mapping
+from msr_common.scenario import Scenario, dump_yaml, scenario_to_mapping
 from msr_orchestrator.domain import DomainLease
 from msr_orchestrator.shm_cleanup import CleanupReport, ShmTracker
 from msr_ros.environment import ros_environment
@@ -138,7 +136,7 @@ class GraphRun:
             params.update(per_node.get(node, {}))
             params.update(self.extra_params.get(node, {}))
             doc[f"/{node}"] = {"ros__parameters": params}
-        self.params_file.write_text(yaml.safe_dump(doc, sort_keys=False))
+        self.params_file.write_text(dump_yaml(doc))
 
     def read_progress(self) -> Progress | None:
         return read_progress(self.progress_file)

@@ -15,39 +15,43 @@ Exit codes: 0 success, 1 a failure of a node (named), 2 an invalid bag, paramete
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import warnings
 from datetime import UTC, datetime
 from pathlib import Path
 
-import yaml
-
-from msr_common import topics
-from msr_common.scenario import ScenarioError, apply_overrides, read_scenario_mapping, scenario_from_mapping
+from msr_common import cli_args, topics
+from msr_common.scenario import (
+    ScenarioError,
+    apply_overrides,
+    dump_yaml,
+    read_scenario_mapping,
+    scenario_from_mapping,
+    scenario_to_mapping,
+)
 from msr_orchestrator.bag_reader import BagError, PartialBagWarning, topic_counts
 from msr_orchestrator.graph import GraphRun, RunFailureError, RunInterruptedError
-from msr_orchestrator.run import parse_speed
 from msr_orchestrator.summary import run_result
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="msr-replay", description=__doc__.split("\n")[0])
+    p = cli_args.Parser(prog="msr-replay", description=__doc__.split("\n")[0])
     p.add_argument("bag", type=Path, help="a bag folder written by msr-run (RUN/bag)")
     p.add_argument("--rerun-fdi", action="store_true", help="drop the recorded FDI status and run a fresh FDI node")
     p.add_argument(
         "--param",
         dest="params",
         action="append",
+        type=cli_args.override,
         default=[],
         metavar="NAME=VALUE",
         help="override a parameter of the rerun (a scenario field by its dotted name)",
     )
-    p.add_argument("--out", type=Path, help="run folder of the rerun")
+    p.add_argument("--out", type=cli_args.output_dir, help="run folder of the rerun")
     p.add_argument(
         "--speed",
-        type=parse_speed,
+        type=cli_args.parse_speed,
         default=None,
         metavar="max|FACTOR",
         help="pacing (default 1 for a plain replay, max for --rerun-fdi)",
@@ -91,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"msr-replay: --out {out}: folder exists and is not empty", file=sys.stderr)
         return 2
     out.mkdir(parents=True, exist_ok=True)
-    (out / "scenario.yaml").write_text(yaml.safe_dump(scenario.model_dump(mode="json"), sort_keys=False))
+    (out / "scenario.yaml").write_text(dump_yaml(scenario_to_mapping(scenario)))
     graph = GraphRun(
         scenario,
         out,

@@ -14,32 +14,19 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from msr_common import topics
+from msr_common.cli_args import Parser, existing_file, output_dir, override, parse_speed, positive_seconds, seed
 from msr_common.progress import Progress
-from msr_common.scenario import ScenarioError, load_scenario, scenario_to_mapping
+from msr_common.scenario import ScenarioError, dump_yaml, load_scenario, scenario_to_mapping
 from msr_orchestrator.bag_reader import BagError, topic_counts
 from msr_orchestrator.graph import GraphRun, RunFailureError, RunInterruptedError
 from msr_orchestrator.summary import run_result
 
 
-def parse_speed(text: str) -> float:
-    if text == "max":
-        return 0.0
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--speed {text!r}: expected 'max' or a positive number") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"--speed {text!r}: expected 'max' or a positive number")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="msr-run", description=__doc__.split("\n")[0])
-    p.add_argument("scenario", type=Path, help="scenario YAML file (see scenarios/)")
-    p.add_argument("--out", type=Path, help="run folder (default runs/<scenario>-<time>)")
+    p = Parser(prog="msr-run", description=__doc__.split("\n")[0])
+    p.add_argument("scenario", type=existing_file, help="scenario YAML file (see scenarios/)")
+    p.add_argument("--out", type=output_dir, help="run folder (default runs/<scenario>-<time>)")
     p.add_argument(
         "--speed",
         type=parse_speed,
@@ -47,11 +34,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="max|FACTOR",
         help="'max' (default): as fast as the graph allows; FACTOR: sim seconds per wall second",
     )
-    p.add_argument("--seed", type=int, help="replaces the scenario's seed")
+    p.add_argument("--seed", type=seed, help="replaces the scenario's seed (0..2^32-1)")
     p.add_argument(
         "--set",
         dest="overrides",
         action="append",
+        type=override,
         default=[],
         metavar="KEY=VALUE",
         help="override a scenario field by its dotted path (repeatable)",
@@ -61,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--compression", choices=("none", "zstd"), default="none", help="MCAP chunk compression")
     p.add_argument(
         "--stall-timeout",
-        type=float,
+        type=positive_seconds,
         default=10.0,
         metavar="S",
         help="fail when sim time does not advance for S wall seconds (default 10)",
@@ -124,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"msr-run: --out {run_dir}: folder exists and is not empty", file=sys.stderr)
         return 2
     run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "scenario.yaml").write_text(yaml.safe_dump(scenario_to_mapping(scenario), sort_keys=False))
+    (run_dir / "scenario.yaml").write_text(dump_yaml(scenario_to_mapping(scenario)))
     nodes = topics.NODES_WITHOUT_FDI if args.without_fdi else topics.ALL_NODES
     graph = GraphRun(
         scenario,

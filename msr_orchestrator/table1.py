@@ -13,7 +13,6 @@ The FDI does not act on the flight, so replaying it on recorded flights is exact
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -23,6 +22,17 @@ from typing import Any
 
 import numpy as np
 
+from msr_common.cli_args import (
+    Parser,
+    choices_list,
+    existing_file,
+    float_in,
+    int_in,
+    output_dir,
+    override,
+    thruster_list,
+    workers,
+)
 from msr_common.scenario import Scenario, ScenarioError, load_scenario
 from msr_fdi_node.decision import threshold_from_max
 from msr_fdi_node.design import Design, paper_design, plain_design
@@ -32,6 +42,7 @@ from msr_orchestrator.inprocess import Flight, fly, replay_fdi
 PAPER_DETECTION_S = [1.1, 0.7, 0.5, 0.4, 0.4, 0.5, 0.7, 1.1]
 PAPER_ISOLATION_S = [2.8, 1.8, 2.1, 2.1, 1.3, 4.0, 2.1, 2.1]
 DESIGNS = ("paper", "improved", "plain")
+ISOLATIONS = ("correlation", "direction")
 
 
 def _design(scenario: Scenario, name: str) -> Design:
@@ -170,39 +181,36 @@ def markdown(results: list[dict[str, Any]], meta: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="msr-table1", description=__doc__.split("\n")[0])
-    p.add_argument("--scenario", type=Path, default=Path("scenarios/stuck_open.yaml"))
-    p.add_argument("--seeds", type=int, default=20, help="fault-free seeds J_T is chosen from (default 20)")
-    p.add_argument("--validation-seeds", type=int, default=10, help="further fault-free seeds (default 10)")
-    p.add_argument("--margin", type=float, default=1.1, help="J_T = margin x max fault-free norm (default 1.1)")
-    p.add_argument("--designs", default=",".join(DESIGNS), help=f"comma-separated, from {DESIGNS}")
+    p = Parser(prog="msr-table1", description=__doc__.split("\n")[0])
+    p.add_argument("--scenario", type=existing_file, default=Path("scenarios/stuck_open.yaml"))
+    p.add_argument(
+        "--seeds", type=int_in(1, 10_000), default=20, help="fault-free seeds J_T is chosen from (default 20)"
+    )
+    p.add_argument(
+        "--validation-seeds", type=int_in(0, 10_000), default=10, help="further fault-free seeds (default 10)"
+    )
+    p.add_argument(
+        "--margin", type=float_in(1.0, 100.0), default=1.1, help="J_T = margin x max fault-free norm (default 1.1)"
+    )
+    p.add_argument(
+        "--designs", type=choices_list(DESIGNS), default=list(DESIGNS), help=f"comma-separated, from {DESIGNS}"
+    )
     p.add_argument(
         "--isolations",
-        default="correlation,direction",
+        type=choices_list(ISOLATIONS),
+        default=list(ISOLATIONS),
         help="comma-separated isolation rules: correlation (eq. 33, the paper's), direction",
     )
-    p.add_argument("--thrusters", default="1,2,3,4,5,6,7,8")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--out", type=Path, help="folder for table1.md and table1.json")
+    p.add_argument("--thrusters", type=thruster_list, default=list(range(1, 9)), help="comma-separated, 1..8")
+    p.add_argument("--set", dest="overrides", action="append", type=override, default=[], metavar="KEY=VALUE")
+    p.add_argument("--workers", type=workers, default=2)
+    p.add_argument("--out", type=output_dir, help="folder for table1.md and table1.json")
     args = p.parse_args(argv)
-    designs = [d for d in args.designs.split(",") if d]
-    if bad := [d for d in designs if d not in DESIGNS] + [
-        x for x in args.isolations.split(",") if x not in ("correlation", "direction")
-    ]:
-        print(
-            f"msr-table1: unknown design or isolation {bad}: designs {DESIGNS}, isolations correlation, direction",
-            file=sys.stderr,
-        )
-        return 2
+    designs, isolations, thrusters = args.designs, args.isolations, args.thrusters
     try:
-        thrusters = [int(x) for x in args.thrusters.split(",")]
         base = _scenario(args.scenario, None, 1, args.overrides)
-    except (ValueError, ScenarioError) as err:
+    except ScenarioError as err:
         print(f"msr-table1: {err}", file=sys.stderr)
-        return 2
-    if args.seeds < 1 or args.validation_seeds < 0 or not args.margin >= 1.0:
-        print("msr-table1: --seeds >= 1, --validation-seeds >= 0 and --margin >= 1 are required", file=sys.stderr)
         return 2
     t0 = time.monotonic()
     jobs = [(args.scenario, None, seed, args.overrides) for seed in range(1, args.seeds + args.validation_seeds + 1)]
@@ -211,7 +219,6 @@ def main(argv: list[str] | None = None) -> int:
         flights = list(pool.map(_fly, jobs))
     ff = flights[: args.seeds + args.validation_seeds]
     selection, validation, faults = ff[: args.seeds], ff[args.seeds :], flights[len(ff) :]
-    isolations = [x for x in args.isolations.split(",") if x]
     results = [r for d in designs for r in evaluate_variants(d, isolations, selection, validation, faults, args.margin)]
     meta = {
         "scenario": str(args.scenario),

@@ -2,7 +2,7 @@
 
 The rows are read from ``results.csv`` as the campaign reads them back; the aggregates are
 :func:`msr_orchestrator.campaign.aggregates_markdown` and the threshold sweep is
-:func:`msr_orchestrator.campaign.roc_lines` (for all fault runs and for each fault kind), so the
+:func:`msr_orchestrator.campaign.roc_points` (for all fault runs and for each fault kind), so the
 figures show exactly the numbers of the tables. The paper's values are those of
 :mod:`msr_orchestrator.table1`.
 """
@@ -23,11 +23,11 @@ from msr_common.scenario import FaultType
 from msr_orchestrator.campaign import (
     COLUMNS,
     CampaignError,
-    _f,
     aggregates_markdown,
     enumerate_runs,
     load_spec,
-    roc_lines,
+    optional_float,
+    roc_points,
 )
 from msr_orchestrator.report import ReportError
 from msr_orchestrator.report.figures import new_figure, save, styled
@@ -63,7 +63,7 @@ def planned_runs(spec: Path) -> int:
     if not spec.is_file():
         raise ReportError(f"{spec}: missing; a campaign folder holds the spec it was run with")
     try:
-        return len(enumerate_runs(load_spec(spec)[0]))
+        return len(enumerate_runs(load_spec(spec, require_base=False)[0]))
     except CampaignError as err:
         raise ReportError(str(err)) from None
 
@@ -108,12 +108,12 @@ class Split:
 
 def detection_times(rows: list[Row]) -> list[float]:
     """Detection times after the onset, s, of the runs that detected the fault (no false alarm)."""
-    return [x for r in rows if (x := _f(r["detection_time_s"])) is not None]
+    return [x for r in rows if (x := optional_float(r["detection_time_s"])) is not None]
 
 
 def isolation_times(rows: list[Row]) -> list[float]:
     """Isolation times after the onset, s, of the correctly isolated runs."""
-    return [x for r in rows if (x := _f(r["isolation_time_s"])) is not None and r["correct"] == "True"]
+    return [x for r in rows if (x := optional_float(r["isolation_time_s"])) is not None and r["correct"] == "True"]
 
 
 def _median_worst(xs: list[float]) -> str:
@@ -146,29 +146,6 @@ def table1_markdown(split: Split) -> str:
         }
         lines += [f"| {kind}: {name} | " + " | ".join(values) + " |" for name, values in cells.items()]
     return "\n".join(lines)
-
-
-@dataclass(frozen=True)
-class RocPoint:
-    factor: float
-    """J_T over the scenario's J_T."""
-    threshold_m: float
-    detection_rate: float
-    false_alarm_runs: int
-    fault_free_runs: int
-    false_alarms_per_hour: float
-
-
-def roc_points(faulty: list[Row], free: list[Row], hours: float) -> list[RocPoint]:
-    """The rows of :func:`msr_orchestrator.campaign.roc_lines` as numbers (empty when it has none)."""
-    points = []
-    for line in roc_lines(faulty, free, hours):
-        cells = [c.strip() for c in line.strip("|").split("|")]
-        if len(cells) != 5 or not cells[0][:1].isdigit():
-            continue  # the caption, the header and the rule
-        fa, n = cells[3].split("/")
-        points.append(RocPoint(float(cells[0]), float(cells[1]), float(cells[2]), int(fa), int(n), float(cells[4])))
-    return points
 
 
 def _strip(ax: Axes, x: float, values: list[float], color: str, width: float, label: str | None = None) -> None:

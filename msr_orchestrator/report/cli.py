@@ -10,10 +10,10 @@ file), or an ``--out`` that cannot be written.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
+from msr_common import cli_args
 from msr_orchestrator.bag_reader import BagError
 from msr_orchestrator.report import ReportError
 from msr_orchestrator.report.bag_report import render_bag_report
@@ -38,9 +38,9 @@ def locate_bag(path: Path) -> tuple[Path, Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="msr-report", description=__doc__.split("\n")[0])
+    p = cli_args.Parser(prog="msr-report", description=__doc__.split("\n")[0])
     p.add_argument("path", type=Path, help="run folder, bag folder, .mcap file, or campaign folder")
-    p.add_argument("--out", type=Path, required=True, help="folder for the figures and report.md")
+    p.add_argument("--out", type=cli_args.output_dir, required=True, help="folder for the figures and report.md")
     args = p.parse_args(argv)
     try:
         if is_campaign(args.path):

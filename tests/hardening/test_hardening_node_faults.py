@@ -20,20 +20,13 @@ from hardening_helpers import current_step, leftovers, node_pid, start_msr, wait
 
 from msr_common import topics
 from msr_orchestrator.bag_reader import PartialBagWarning, check, raw_messages
-from msr_orchestrator.graph import node_processes
+from msr_orchestrator.graph import MODULES, node_processes
 
 pytestmark = pytest.mark.graph
 
 SEED = 20240611
 ARGS = ("--speed", "20", "--set", "time.duration_s=40", "--set", "fault.onset_s=30")
 """400 steps paced at 20x (2 s of stepping): the kill lands mid-run whatever the machine's load."""
-MODULES = {
-    topics.DYNAMICS: "msr_dynamics_node.node",
-    topics.NAV: "msr_gnc_node.nav_node",
-    topics.GNC: "msr_gnc_node.gnc_node",
-    topics.FDI: "msr_fdi_node.node",
-    topics.RECORDER: "msr_orchestrator.recorder",
-}
 CHUNK_STEPS = 100
 """About how many 0.1 s steps one 256 KiB chunk of the bag holds (2.7 kB per step)."""
 
