@@ -243,12 +243,8 @@ def main(argv: list[str] | None = None) -> int:
     prog = "msr-dashboard"
     args = build_parser().parse_args(argv)
     try:
-        if args.duration is not None and not args.duration > 0:
-            raise UsageError(f"--duration {args.duration}: expected a positive number of seconds")
         if args.wait_for is not None and not args.once:
             raise UsageError("--wait-for only applies with --once")
-        if args.width is not None and not 40 <= args.width <= 1000:
-            raise UsageError(f"--width {args.width}: expected 40..1000 columns")
         for path in args.save:
             if path.suffix.lower() not in (".svg", ".png"):
                 raise UsageError(f"--save {path}: expected a .svg or .png file name")

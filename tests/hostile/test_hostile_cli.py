@@ -217,6 +217,7 @@ def test_a_bad_argument_exits_2_naming_the_problem(
 ) -> None:
     module = _module(cli)
     _tripwires(monkeypatch)
+    children = set(child_processes())  # earlier tests may leave helpers (a multiprocessing resource tracker)
     try:
         code = module.main(_fill(argv, files))
     except SystemExit as exc:
@@ -225,7 +226,7 @@ def test_a_bad_argument_exits_2_naming_the_problem(
     assert code == 2, err
     assert "Traceback" not in err and err.strip(), err
     assert message in err, err
-    assert child_processes() == []
+    assert set(child_processes()) <= children
 
 
 REQUIRED = {

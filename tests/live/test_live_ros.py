@@ -48,8 +48,8 @@ def producer() -> Iterator[int]:
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--domain-id", "999"], "--domain-id 999: expected an integer 0..232"),
-        (["--domain-id", "3", "--duration", "0"], "--duration 0.0: expected a positive number"),
+        (["--domain-id", "999"], "argument --domain-id: '999' is not in 0..232"),
+        (["--domain-id", "3", "--duration", "0"], "argument --duration: '0' is not a finite number in (0, 86400]"),
         (["--domain-id", "3", "--wait-for", "confirmed"], "--wait-for only applies with --once"),
         (["--domain-id", "3", "--save", "frame.txt"], "--save frame.txt: expected a .svg or .png"),
     ],
