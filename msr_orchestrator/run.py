@@ -97,6 +97,8 @@ def _human(res: dict[str, Any]) -> str:
             f"false alarm: {'yes' if d['false_alarm'] else 'no'}"
         )
     lines.append(f"bag: {res['bag']} ({res['messages']} messages on {res['topics']} topics)")
+    run_dir = Path(res["bag"]).parent
+    lines.append(f"next: msr-report {run_dir} --out {run_dir / 'report'}   (figures and a summary of this run)")
     return "\n".join(lines)
 
 
