@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import IntEnum
 
 import numpy as np
 from numpy.typing import NDArray
@@ -66,21 +65,9 @@ from msr_fdi_node.isolation import (
     per_residual_sigma,
 )
 from msr_fdi_node.residual_generator import ResidualGenerator
+from msr_fdi_node.validity import Validity
 
 Array = NDArray[np.float64]
-
-
-class Validity(IntEnum):
-    """Validity code of a status (what was done with the sample)."""
-
-    VALID = 0
-    REJECTED_NONFINITE = 1
-    REJECTED_OUT_OF_ORDER = 2
-    REJECTED_DUPLICATE = 3
-    MISSING_PREVIOUS = 4
-    """Accepted; one or more samples were missing before it (propagated, see module doc)."""
-    REJECTED_NAV_INVALID = 5
-    NO_COMMAND = 6
 
 
 @dataclass(frozen=True)

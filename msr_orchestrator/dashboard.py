@@ -14,33 +14,25 @@ Exit codes: 0 success, 1 ``--once`` saw no such status within ``--duration``, 2 
 from __future__ import annotations
 
 import argparse
-import os
-import signal
 import sys
-import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
-import rclpy
 from nav_msgs.msg import Odometry
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rich.console import Console, RenderableType
 from rich.live import Live
 from rosgraph_msgs.msg import Clock
 
 from msr_common import cli_args, topics
-from msr_fdi_node.fdi import Validity
+from msr_fdi_node.validity import Validity
 from msr_interfaces.msg import FaultTruth, FdiStatus, NavSolution
-from msr_orchestrator.domain import LOCK_DIR, leased_domains
 from msr_orchestrator.live_view import FaultView, StatusView, ViewState, render, save_frame
+from msr_orchestrator.view_session import StopSignal, UsageError, add_domain_argument, resolve_domain, ros_session
 from msr_ros import qos
 from msr_ros.convert import FAULT_TYPE_CODES, from_stamp
-from msr_ros.environment import require_localhost, ros_environment
 
 MAX_DOMAIN_ID = 232
 """Largest ROS_DOMAIN_ID Fast DDS can map to ports on Linux."""
@@ -55,62 +47,6 @@ WAIT_FOR = {
 }
 """``--wait-for`` choices and what each waits for."""
 FAULT_KINDS = {code: name for name, code in FAULT_TYPE_CODES.items()}
-
-
-class UsageError(Exception):
-    """A bad argument or a domain that cannot be chosen: exit 2 with this message."""
-
-
-def resolve_domain(requested: int | None, prog: str) -> int:
-    """``requested``, or the one domain a running msr-run / msr-replay holds (said on stderr)."""
-    if requested is not None:
-        return requested
-    holders = leased_domains()
-    if not holders:
-        raise UsageError(
-            f"no running msr-run or msr-replay found (no domain lease held under {LOCK_DIR}); "
-            "start one first, or pass --domain-id N"
-        )
-    if len(holders) > 1:
-        listing = "; ".join(f"{h.domain_id}: {h.command or f'pid {h.pid}'}" for h in holders)
-        raise UsageError(f"{len(holders)} runs hold a ROS domain ({listing}); choose one with --domain-id N")
-    print(f"{prog}: joining ROS domain {holders[0].domain_id} ({holders[0].command})", file=sys.stderr)
-    return holders[0].domain_id
-
-
-class StopSignal:
-    """Set by SIGINT or SIGTERM; ``exit_code`` is 128 + the signal number."""
-
-    def __init__(self) -> None:
-        self.event = threading.Event()
-        self.signum = 0
-
-    def __call__(self, signum: int, _frame: object) -> None:
-        self.signum = signum
-        self.event.set()
-
-    @property
-    def exit_code(self) -> int:
-        return 128 + self.signum
-
-
-@contextmanager
-def ros_session(domain_id: int) -> Iterator[StopSignal]:
-    """rclpy on ``domain_id`` with loopback-only discovery; SIGINT/SIGTERM set the yielded signal."""
-    env = ros_environment(domain_id)
-    os.environ.clear()
-    os.environ.update(env)
-    require_localhost()
-    stop = StopSignal()
-    previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        yield stop
-    finally:
-        if rclpy.ok():
-            rclpy.shutdown()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
 
 
 def status_view(msg: FdiStatus) -> StatusView:
@@ -191,16 +127,6 @@ class DashboardNode(Node):
 def spark_columns_for(width: int) -> int:
     """Sparkline columns that fit a console ``width`` characters wide (labels and borders aside)."""
     return max(10, min(200, width - 24))
-
-
-def add_domain_argument(p: argparse.ArgumentParser) -> None:
-    """``--domain-id N`` of a live view (default: the one a running msr-run / msr-replay holds)."""
-    p.add_argument(
-        "--domain-id",
-        type=cli_args.domain_id,
-        metavar="N",
-        help="ROS domain of the graph (default: the one a running msr-run / msr-replay holds)",
-    )
 
 
 def _triggered(state: ViewState, wait_for: str) -> bool:

@@ -140,13 +140,16 @@ FIXED_VALUES = [
 
 
 @pytest.mark.parametrize("fp", PATHS["stuck_open"], ids=lambda fp: ".".join(map(str, fp.path)))
-def test_every_field_refuses_the_usual_hostile_values(fp: FieldPath) -> None:
+def test_every_field_refuses_non_finite_values_and_checks_the_other_usual_ones(fp: FieldPath) -> None:
     """Each field against NaN, infinities, huge and negative numbers, wrong types and its removal.
 
-    The accepted ones are checked for physical range here and flown in the slow variant below (the
-    flights of the hypothesis test above cover the same ground at random)."""
+    NaN and the infinities are refused everywhere, naming the field; the other values are refused
+    naming it or accepted within physical range, and the accepted ones are flown in the slow variant
+    below (the flights of the hypothesis test above cover the same ground at random)."""
     for value in FIXED_VALUES:
-        check(with_value(BASES["stuck_open"], fp.path, value), fp, fly=False)
+        s = check(with_value(BASES["stuck_open"], fp.path, value), fp, fly=False)
+        if isinstance(value, float) and not math.isfinite(value):
+            assert s is None, f"{fp.dotted}={value!r} was accepted"
 
 
 @pytest.mark.slow
