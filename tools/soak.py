@@ -3,7 +3,7 @@
     .venv/bin/python tools/soak.py [--runs 20] [--scenario scenarios/stuck_open.yaml] [--set KEY=VALUE ...]
                                    [--seed N] [--out DIR] [--keep-bags]
 
-Each run is ``msr_orchestrator.run.main`` called in this process (so this process is the
+Each run is ``msr_orchestrator.graph.run.main`` called in this process (so this process is the
 orchestrator whose open descriptors are counted). After each run, and before/after all of them,
 it counts: the project's node processes left (none may be left by these runs); this process's
 open file descriptors (no growth from the first run on); the Fast DDS shared-memory files under
@@ -30,10 +30,10 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from msr_orchestrator import run as msr_run
-from msr_orchestrator.bag_reader import BagError, check, raw_messages, topic_counts
-from msr_orchestrator.graph import node_processes
-from msr_orchestrator.shm_cleanup import fast_dds_files, lock_is_free, segment_of
+from msr_orchestrator.bag.reader import BagError, check, raw_messages, topic_counts
+from msr_orchestrator.graph import run as msr_run
+from msr_orchestrator.graph.launch import node_processes
+from msr_orchestrator.graph.shm_cleanup import fast_dds_files, lock_is_free, segment_of
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,6 +1,6 @@
 """The report of one recorded run: figures in the manner of the paper's Fig. 3 and a markdown summary.
 
-Every number and curve comes from the bag's messages (read with :mod:`msr_orchestrator.bag_reader`);
+Every number and curve comes from the bag's messages (read with :mod:`msr_orchestrator.bag.reader`);
 the detection and isolation figures are those of :func:`msr_fdi_node.evaluation.evaluate` on the
 recorded FDI statuses and the recorded fault truth, the function ``msr-run`` writes ``result.json``
 with, so the two agree (and the report says whether they do). ``scenario.yaml`` beside the bag, when
@@ -25,7 +25,7 @@ from msr_common import rotations, topics
 from msr_common.scenario import Fault, FaultType, Scenario, ScenarioError, load_scenario
 from msr_fdi_node.evaluation import evaluate
 from msr_gnc_node.estimation import relative_attitude
-from msr_orchestrator.bag_reader import PartialBagWarning, messages
+from msr_orchestrator.bag.reader import PartialBagWarning, messages
 from msr_orchestrator.report import ReportError
 from msr_orchestrator.report.figures import (
     CONFIRMATION_COLOR,
@@ -58,7 +58,7 @@ class BagData:
     bag: Path
     messages: int
     damage: str | None
-    """What :mod:`msr_orchestrator.bag_reader` found wrong with a damaged bag it read in part, None if whole."""
+    """What :mod:`msr_orchestrator.bag.reader` found wrong with a damaged bag it read in part, None if whole."""
     fault: Fault | None
     """The recorded fault truth (``/msr/fault/truth``), None for a fault-free run."""
     truth_t: Array

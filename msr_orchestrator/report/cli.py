@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from msr_common import cli_args
-from msr_orchestrator.bag_reader import BagError
+from msr_orchestrator.bag.reader import BagError
 from msr_orchestrator.report import ReportError
 from msr_orchestrator.report.bag_report import render_bag_report
 from msr_orchestrator.report.campaign_report import is_campaign, render_campaign_report

@@ -11,8 +11,8 @@ from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 
 from msr_interfaces.msg import FaultTruth
-from msr_orchestrator.bag_writer import BagWriter
-from msr_orchestrator.recorder import qos_entries
+from msr_orchestrator.bag.writer import BagWriter
+from msr_orchestrator.graph.recorder import qos_entries
 from msr_ros import qos
 from msr_ros.convert import stamp
 from msr_ros.msgdefs import schema_text, type_hash

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from msr_orchestrator import campaign
+from msr_orchestrator.studies import campaign
 
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "stuck_open.yaml"
 
@@ -76,7 +76,7 @@ def test_a_failing_run_is_recorded_and_does_not_stop_the_campaign(tmp_path: Path
 def test_an_interrupted_campaign_resumes_without_redoing_finished_runs(tmp_path: Path) -> None:
     spec = _spec(tmp_path, thrusters="[1, 2, 3, 4, 5, 6, 7, 8]", free=2)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "msr_orchestrator.campaign", str(spec), "--out", str(out), "--workers", "2"]
+    cmd = [sys.executable, "-m", "msr_orchestrator.studies.campaign", str(spec), "--out", str(out), "--workers", "2"]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         end = time.monotonic() + 120

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from msr_common.scenario import load_scenario
-from msr_orchestrator.inprocess import Flight, fly
+from msr_orchestrator.studies.fast_path import Flight, fly
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from msr_orchestrator.table1 import main
+from msr_orchestrator.studies.table1 import main
 
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "stuck_open.yaml"
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "scenarios"
-MODULE_MARKERS = ("msr_dynamics_node.node", "msr_gnc_node.", "msr_fdi_node.node", "msr_orchestrator.recorder")
+MODULE_MARKERS = ("msr_dynamics_node.node", "msr_gnc_node.", "msr_fdi_node.node", "msr_orchestrator.graph.recorder")
 
 
 @dataclass
@@ -28,7 +28,7 @@ class Finished:
 
 
 def msr_run_command(scenario: str, run_dir: Path, *args: str) -> list[str]:
-    return [sys.executable, "-m", "msr_orchestrator.run", str(SCENARIOS / scenario), "--out", str(run_dir), *args]
+    return [sys.executable, "-m", "msr_orchestrator.graph.run", str(SCENARIOS / scenario), "--out", str(run_dir), *args]
 
 
 def run_msr(scenario: str, run_dir: Path, *args: str, timeout: float = 300) -> Finished:

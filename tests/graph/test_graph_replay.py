@@ -20,7 +20,11 @@ pytestmark = pytest.mark.graph
 def _replay(*args: str) -> subprocess.CompletedProcess[str]:
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     return subprocess.run(
-        [sys.executable, "-m", "msr_orchestrator.replay", *args], capture_output=True, text=True, timeout=300, env=env
+        [sys.executable, "-m", "msr_orchestrator.graph.replay", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
     )
 
 

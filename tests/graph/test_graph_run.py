@@ -148,7 +148,7 @@ def test_inprocess_fast_path_gives_the_graphs_fdi_statuses_bit_for_bit(reference
     from msr_common.scenario import load_scenario
     from msr_fdi_node.node import status_to_msg
     from msr_interfaces.msg import FdiStatus
-    from msr_orchestrator.inprocess import run_inprocess
+    from msr_orchestrator.studies.fast_path import run_inprocess
 
     recorded = _raw_by_topic(Path(reference_run.json["bag"]))[topics.FDI_STATUS]
     graph = [_status_bits(deserialize_message(raw, FdiStatus)) for raw in recorded]

@@ -10,8 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from msr_orchestrator.graph import node_processes
-from msr_orchestrator.shm_cleanup import fast_dds_files, lock_is_free, segment_of
+from msr_orchestrator.graph.launch import node_processes
+from msr_orchestrator.graph.shm_cleanup import fast_dds_files, lock_is_free, segment_of
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "scenarios"
@@ -44,7 +44,7 @@ def start_msr(scenario: str, run_dir: Path, *args: str) -> subprocess.Popen[str]
 
 def replay(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "msr_orchestrator.replay", *args],
+        [sys.executable, "-m", "msr_orchestrator.graph.replay", *args],
         capture_output=True,
         text=True,
         timeout=timeout,

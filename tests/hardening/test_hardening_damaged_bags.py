@@ -24,8 +24,8 @@ from mcap.records import Chunk, Message
 from mcap.stream_reader import breakup_chunk
 from rosbags.typesys import Stores, get_typestore
 
-from msr_orchestrator.bag_reader import BagError, PartialBagWarning, check, messages, raw_messages, topic_counts
-from msr_orchestrator.bag_writer import BagWriter
+from msr_orchestrator.bag.reader import BagError, PartialBagWarning, check, messages, raw_messages, topic_counts
+from msr_orchestrator.bag.writer import BagWriter
 from msr_ros.msgdefs import schema_text, type_hash
 
 N = 1500

@@ -19,7 +19,7 @@ import pytest
 from hardening_helpers import leftovers, run_msr
 
 from msr_common import topics
-from msr_orchestrator.bag_reader import PartialBagWarning, check, raw_messages
+from msr_orchestrator.bag.reader import PartialBagWarning, check, raw_messages
 
 pytestmark = pytest.mark.graph
 

@@ -16,7 +16,7 @@ import pytest
 from hardening_helpers import SHORT, leftovers, run_msr, start_msr
 
 from msr_common import topics
-from msr_orchestrator.bag_reader import raw_messages
+from msr_orchestrator.bag.reader import raw_messages
 
 pytestmark = pytest.mark.graph
 

@@ -16,7 +16,7 @@ from hardening_helpers import SHORT, replay, run_msr
 from mcap.reader import SeekingReader
 
 from msr_common import topics
-from msr_orchestrator.bag_reader import raw_messages
+from msr_orchestrator.bag.reader import raw_messages
 
 pytestmark = pytest.mark.graph
 

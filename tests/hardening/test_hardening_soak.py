@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from hardening_helpers import ROOT, SHORT, env
 
-from msr_orchestrator.shm_cleanup import ShmTracker
+from msr_orchestrator.graph.shm_cleanup import ShmTracker
 
 SOAK = ROOT / "tools" / "soak.py"
 

@@ -397,7 +397,7 @@ def exercise(s: Scenario, max_steps: int = 25) -> None:
 def _exercise(short: Scenario, steps: int, latency_steps: int) -> None:
     from msr_fdi_node.design import plain_design
     from msr_fdi_node.fdi import Fdi
-    from msr_orchestrator.inprocess import fly, replay_fdi
+    from msr_orchestrator.studies.fast_path import fly, replay_fdi
 
     flight = fly(short)
     for name in ("position_lvlh_m", "velocity_lvlh_mps", "attitude_error_deg"):
@@ -415,7 +415,7 @@ def _exercise(short: Scenario, steps: int, latency_steps: int) -> None:
 # --------------------------------------------------------------------------- processes
 def nodes_under(folder: Path) -> list[int]:
     """Pids of project node processes (``graph.node_processes``) whose command line mentions ``folder``."""
-    from msr_orchestrator.graph import node_processes
+    from msr_orchestrator.graph.launch import node_processes
 
     out = []
     for pid in node_processes():

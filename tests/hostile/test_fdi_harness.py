@@ -31,9 +31,9 @@ from msr_common.scenario import load_scenario
 from msr_fdi_node.fdi import Fdi, Validity
 from msr_interfaces.msg import FdiStatus, NavSolution
 from msr_interfaces.msg import ThrusterCommand as CommandMsg
-from msr_orchestrator.domain import DomainLease
-from msr_orchestrator.graph import GraphRun, node_processes
-from msr_orchestrator.inprocess import fly
+from msr_orchestrator.graph.domain import DomainLease
+from msr_orchestrator.graph.launch import GraphRun, node_processes
+from msr_orchestrator.studies.fast_path import fly
 from msr_ros import qos
 from msr_ros.convert import command_from_msg, command_to_msgs, nav_from_msg, nav_to_msg, stamp, to_ns
 from msr_ros.environment import LOCALHOST_ENV

@@ -19,22 +19,22 @@ from hostile_support import SCENARIOS, child_processes, nodes_under
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
-from msr_orchestrator.bag_writer import BagWriter
-from msr_orchestrator.recorder import qos_entries
+from msr_orchestrator.bag.writer import BagWriter
+from msr_orchestrator.graph.recorder import qos_entries
 from msr_ros import qos
 from msr_ros.convert import stamp
 from msr_ros.msgdefs import schema_text, type_hash
 
 MODULES = {
-    "msr-run": "msr_orchestrator.run",
-    "msr-replay": "msr_orchestrator.replay",
-    "msr-campaign": "msr_orchestrator.campaign",
-    "msr-table1": "msr_orchestrator.table1",
-    "msr-bench": "msr_orchestrator.bench",
+    "msr-run": "msr_orchestrator.graph.run",
+    "msr-replay": "msr_orchestrator.graph.replay",
+    "msr-campaign": "msr_orchestrator.studies.campaign",
+    "msr-table1": "msr_orchestrator.studies.table1",
+    "msr-bench": "msr_orchestrator.studies.bench",
     "msr-fdi-design": "msr_fdi_node.design_table",
     "msr-report": "msr_orchestrator.report.cli",
-    "msr-dashboard": "msr_orchestrator.dashboard",
-    "msr-foxglove": "msr_orchestrator.foxglove_relay",
+    "msr-dashboard": "msr_orchestrator.live.dashboard",
+    "msr-foxglove": "msr_orchestrator.live.foxglove_relay",
 }
 
 
@@ -195,13 +195,14 @@ def _tripwires(monkeypatch: pytest.MonkeyPatch) -> None:
     def tripwire(*_a: object, **_k: object) -> None:
         raise AssertionError("a bad argument reached the code that starts processes")
 
-    from msr_orchestrator import campaign, graph, table1
+    from msr_orchestrator.graph import launch as graph
+    from msr_orchestrator.studies import campaign, table1
 
     monkeypatch.setattr(graph.GraphRun, "start", tripwire)
     monkeypatch.setattr(campaign.LocalEngine, "__init__", tripwire)
     monkeypatch.setattr(campaign.DaskEngine, "__init__", tripwire)
     monkeypatch.setattr(table1, "ProcessPoolExecutor", tripwire)
-    for name in ("msr_orchestrator.dashboard", "msr_orchestrator.foxglove_relay"):
+    for name in ("msr_orchestrator.live.dashboard", "msr_orchestrator.live.foxglove_relay"):
         module = sys.modules.get(name)
         if module is not None and hasattr(module, "ros_session"):
             monkeypatch.setattr(module, "ros_session", tripwire)

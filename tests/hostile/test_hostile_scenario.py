@@ -43,7 +43,7 @@ from msr_common.scenario import (
     scenario_from_mapping,
     scenario_to_mapping,
 )
-from msr_orchestrator.campaign import CampaignSpec
+from msr_orchestrator.studies.campaign import CampaignSpec
 
 HYPOTHESIS = settings(
     max_examples=200,
@@ -331,8 +331,8 @@ def test_scenario_strings_survive_the_ros_parameter_file(
     import rclpy
 
     from msr_common import topics
-    from msr_orchestrator.domain import DomainLease
-    from msr_orchestrator.graph import GraphRun
+    from msr_orchestrator.graph.domain import DomainLease
+    from msr_orchestrator.graph.launch import GraphRun
     from msr_ros.environment import LOCALHOST_ENV
     from msr_ros.runtime import MsrNode
 

@@ -28,7 +28,7 @@ from rosgraph_msgs.msg import Clock
 
 from msr_common import topics
 from msr_interfaces.msg import FaultTruth, FdiStatus
-from msr_orchestrator.domain import DomainLease
+from msr_orchestrator.graph.domain import DomainLease
 from msr_ros import qos
 from msr_ros.convert import stamp
 from msr_ros.environment import require_localhost, ros_environment

@@ -21,7 +21,7 @@ from rclpy.serialization import deserialize_message
 
 from msr_common import topics
 from msr_interfaces.msg import FdiStatus
-from msr_orchestrator.domain import DomainLease, leased_domains
+from msr_orchestrator.graph.domain import DomainLease, leased_domains
 from msr_ros.msgdefs import schema_text
 
 pytestmark = pytest.mark.graph
@@ -30,7 +30,7 @@ ENV = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
 
 
 def _command(module: str, *args: str) -> list[str]:
-    return [sys.executable, "-m", f"msr_orchestrator.{module}", *args]
+    return [sys.executable, "-m", f"msr_orchestrator.live.{module}", *args]
 
 
 def _dashboard(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:

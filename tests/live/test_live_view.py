@@ -13,9 +13,9 @@ from matplotlib import image as mpimg
 from rich.console import Console
 
 from msr_interfaces.msg import FaultTruth, FdiStatus
-from msr_orchestrator import domain
-from msr_orchestrator.dashboard import fault_view, spark_columns_for, status_view
-from msr_orchestrator.live_view import (
+from msr_orchestrator.graph import domain
+from msr_orchestrator.live.dashboard import fault_view, spark_columns_for, status_view
+from msr_orchestrator.live.view_state import (
     THRESHOLD_MARK,
     ResidualHistory,
     RtfEstimator,

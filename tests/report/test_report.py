@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 
 from msr_common import topics
-from msr_orchestrator import campaign
-from msr_orchestrator.bag_reader import messages
+from msr_orchestrator.bag.reader import messages
 from msr_orchestrator.report.cli import main
-from msr_orchestrator.table1 import PAPER_DETECTION_S, PAPER_ISOLATION_S
+from msr_orchestrator.studies import campaign
+from msr_orchestrator.studies.table1 import PAPER_DETECTION_S, PAPER_ISOLATION_S
 
 ROOT = Path(__file__).resolve().parents[2]
 BAG_FIGURES = ("fdi.png", "trajectory.png", "thrusters.png", "nav_error.png")

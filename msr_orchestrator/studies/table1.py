@@ -8,7 +8,7 @@
    fault-free ‖r‖ over the selection seeds, then detection and isolation times per thruster.
 
 The FDI does not act on the flight, so replaying it on recorded flights is exact (see
-:mod:`msr_orchestrator.inprocess`). Prints markdown; ``--out`` also writes it with the raw numbers.
+:mod:`msr_orchestrator.studies.fast_path`). Prints markdown; ``--out`` also writes it with the raw numbers.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from msr_common.scenario import Scenario, ScenarioError, load_scenario
 from msr_fdi_node.decision import threshold_from_max
 from msr_fdi_node.design import Design, paper_design, plain_design
 from msr_fdi_node.fdi import Fdi, cached_design
-from msr_orchestrator.inprocess import Flight, fly, replay_fdi
+from msr_orchestrator.studies.fast_path import Flight, fly, replay_fdi
 
 PAPER_DETECTION_S = [1.1, 0.7, 0.5, 0.4, 0.4, 0.5, 0.7, 1.1]
 PAPER_ISOLATION_S = [2.8, 1.8, 2.1, 2.1, 1.3, 4.0, 2.1, 2.1]

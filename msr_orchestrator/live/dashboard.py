@@ -29,8 +29,8 @@ from rosgraph_msgs.msg import Clock
 from msr_common import cli_args, topics
 from msr_fdi_node.validity import Validity
 from msr_interfaces.msg import FaultTruth, FdiStatus, NavSolution
-from msr_orchestrator.live_view import FaultView, StatusView, ViewState, render, save_frame
-from msr_orchestrator.view_session import StopSignal, UsageError, add_domain_argument, resolve_domain, ros_session
+from msr_orchestrator.live.view_session import StopSignal, UsageError, add_domain_argument, resolve_domain, ros_session
+from msr_orchestrator.live.view_state import FaultView, StatusView, ViewState, render, save_frame
 from msr_ros import qos
 from msr_ros.convert import FAULT_TYPE_CODES, from_stamp
 

@@ -10,7 +10,7 @@ import numpy as np
 from msr_common import topics
 from msr_common.scenario import Scenario
 from msr_fdi_node.evaluation import evaluate
-from msr_orchestrator.bag_reader import messages
+from msr_orchestrator.bag.reader import messages
 
 
 def run_result(scenario: Scenario, bag: Path) -> dict[str, Any]:

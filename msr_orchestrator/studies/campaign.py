@@ -1,7 +1,7 @@
 """``msr-campaign SPEC.yaml --out DIR``: many fault scenarios on the in-process fast path.
 
 The spec enumerates thrusters x fault types x onsets x seeds, plus fault-free runs, over a base
-scenario. Each run flies the scenario with the graph's cores (:mod:`msr_orchestrator.inprocess`)
+scenario. Each run flies the scenario with the graph's cores (:mod:`msr_orchestrator.studies.fast_path`)
 and writes one row to ``DIR/results.csv`` as soon as it ends, so an interrupted campaign
 continues where it stopped; a run that raises is recorded as failed with its error and does not
 stop the others. ``DIR/spec.yaml`` and ``DIR/version.txt`` keep what produced the table, and
@@ -41,7 +41,7 @@ from msr_common.scenario import (
     parse_override,
     read_yaml_file,
 )
-from msr_orchestrator.inprocess import run_inprocess
+from msr_orchestrator.studies.fast_path import run_inprocess
 
 COLUMNS = [
     "run_id",

@@ -30,9 +30,9 @@ from msr_common.scenario import (
     scenario_from_mapping,
     scenario_to_mapping,
 )
-from msr_orchestrator.bag_reader import BagError, PartialBagWarning, topic_counts
-from msr_orchestrator.graph import GraphRun, RunFailureError, RunInterruptedError
-from msr_orchestrator.summary import run_result
+from msr_orchestrator.bag.reader import BagError, PartialBagWarning, topic_counts
+from msr_orchestrator.graph.launch import GraphRun, RunFailureError, RunInterruptedError
+from msr_orchestrator.graph.summary import run_result
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -6,7 +6,7 @@ and ``topic_type_hash`` metadata, a ``rosbag2`` metadata record, and ``metadata.
 (version 9, Jazzy) beside the ``.mcap``. No ROS import: the recorder node hands it bytes.
 
 A write that fails (disk full, file size limit) leaves the file cut back to the end of the last
-record written whole, i.e. its complete chunks: :mod:`msr_orchestrator.bag_reader` reads those
+record written whole, i.e. its complete chunks: :mod:`msr_orchestrator.bag.reader` reads those
 back; the writer then refuses more messages, and closing it writes no summary.
 """
 

@@ -16,7 +16,7 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from msr_common import cli_args
-from msr_orchestrator.domain import LOCK_DIR, leased_domains
+from msr_orchestrator.graph.domain import LOCK_DIR, leased_domains
 from msr_ros.environment import require_localhost, ros_environment
 
 

@@ -8,7 +8,7 @@ log-time order, one step (one control period) at a time, ``/clock`` included. At
 rerun sees every sample exactly once, whatever the machine's load.
 
 A damaged bag (a killed recorder's, one cut short) is played as far as it can be read
-(:mod:`msr_orchestrator.bag_reader` recovers its complete chunks, and the warning goes to the log),
+(:mod:`msr_orchestrator.bag.reader` recovers its complete chunks, and the warning goes to the log),
 up to the last instant at which every played topic is still present, so that no node waits for a
 message the bag lost.
 """
@@ -20,7 +20,7 @@ from itertools import groupby
 from pathlib import Path
 
 from msr_common import topics
-from msr_orchestrator.bag_reader import BagError, raw_messages
+from msr_orchestrator.bag.reader import BagError, raw_messages
 from msr_ros.msgdefs import import_type
 from msr_ros.runtime import main_for
 from msr_ros.time_owner import TimeOwnerNode

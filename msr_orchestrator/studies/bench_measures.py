@@ -19,13 +19,13 @@ from mcap.reader import make_reader
 from msr_common import topics
 from msr_common.scenario import load_scenario
 from msr_fdi_node.fdi import Fdi
-from msr_orchestrator.bag_writer import BagWriter
-from msr_orchestrator.campaign import run_campaign
-from msr_orchestrator.graph import GraphRun
-from msr_orchestrator.inprocess import fly, replay_fdi
+from msr_orchestrator.bag.writer import BagWriter
+from msr_orchestrator.graph.launch import GraphRun
+from msr_orchestrator.studies.campaign import run_campaign
+from msr_orchestrator.studies.fast_path import fly, replay_fdi
 from msr_ros.timing import read_timing
 
-BARE = "msr_orchestrator.bare_chain"
+BARE = "msr_orchestrator.studies.bare_chain"
 
 
 def graph_rtf(scenario_path: Path, overrides: list[str], bare: bool, work: Path) -> dict[str, Any]:

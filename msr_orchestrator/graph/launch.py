@@ -7,7 +7,7 @@ stops advancing for ``stall_timeout_s`` (a stopped process is named), or when th
 does not start within ``startup_timeout_s``. Every way out stops all nodes, lets the
 recorder close the bag, and leaves no process behind, nor any Fast DDS shared-memory file of
 the run's nodes: those a killed node leaves under ``/dev/shm`` are removed once stale (see
-:mod:`msr_orchestrator.shm_cleanup`; what was seen and removed is in ``logs/shm.json``).
+:mod:`msr_orchestrator.graph.shm_cleanup`; what was seen and removed is in ``logs/shm.json``).
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ from msr_common import topics
 from msr_common.flat_params import flatten
 from msr_common.progress import Progress, read_progress
 from msr_common.scenario import Scenario, dump_yaml, scenario_to_mapping
-from msr_orchestrator.domain import DomainLease
-from msr_orchestrator.shm_cleanup import CleanupReport, ShmTracker
+from msr_orchestrator.graph.domain import DomainLease
+from msr_orchestrator.graph.shm_cleanup import CleanupReport, ShmTracker
 from msr_ros.environment import ros_environment
 
 MODULES = {
@@ -36,8 +36,8 @@ MODULES = {
     topics.NAV: "msr_gnc_node.nav_node",
     topics.GNC: "msr_gnc_node.gnc_node",
     topics.FDI: "msr_fdi_node.node",
-    topics.RECORDER: "msr_orchestrator.recorder",
-    topics.PLAYER: "msr_orchestrator.player",
+    topics.RECORDER: "msr_orchestrator.graph.recorder",
+    topics.PLAYER: "msr_orchestrator.graph.player",
 }
 STOP_GRACE_S = 3.0
 SHM_OBSERVE_S = 0.5

@@ -18,9 +18,9 @@ from msr_common import topics
 from msr_common.cli_args import Parser, existing_file, output_dir, override, parse_speed, positive_seconds, seed
 from msr_common.progress import Progress
 from msr_common.scenario import ScenarioError, dump_yaml, load_scenario, scenario_to_mapping
-from msr_orchestrator.bag_reader import BagError, topic_counts
-from msr_orchestrator.graph import GraphRun, RunFailureError, RunInterruptedError
-from msr_orchestrator.summary import run_result
+from msr_orchestrator.bag.reader import BagError, topic_counts
+from msr_orchestrator.graph.launch import GraphRun, RunFailureError, RunInterruptedError
+from msr_orchestrator.graph.summary import run_result
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -24,7 +24,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from msr_common import cli_args, topics
-from msr_orchestrator.view_session import UsageError, add_domain_argument, resolve_domain, ros_session
+from msr_orchestrator.live.view_session import UsageError, add_domain_argument, resolve_domain, ros_session
 from msr_ros import qos
 from msr_ros.msgdefs import import_type, log_time_ns, schema_text
 

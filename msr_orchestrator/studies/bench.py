@@ -1,7 +1,7 @@
 """``msr-bench``: one table of the project's speed figures, each beside its reference measured in the same run.
 
 - the node graph's real-time factor at ``--speed max`` against the bare message chain of
-  :mod:`msr_orchestrator.bare_chain` on the same topology (same processes, topics, message sizes,
+  :mod:`msr_orchestrator.studies.bare_chain` on the same topology (same processes, topics, message sizes,
   QoS, executor and lockstep, no computation);
 - the in-process fast path's real-time factor against the graph's;
 - the FDI per-sample time and the NAV-to-FDI latency in the graph paced at ``--speed``;
@@ -24,7 +24,7 @@ from typing import Any
 
 from msr_common.cli_args import Parser, choices_list, existing_file, float_in, int_in, override
 from msr_common.scenario import ScenarioError, load_scenario
-from msr_orchestrator import bench_measures as m
+from msr_orchestrator.studies import bench_measures as m
 
 PARTS = ("graph", "fast", "fdi", "campaign", "recording")
 FDI_OVERRIDES = ["time.duration_s=300", "fault.onset_s=200"]

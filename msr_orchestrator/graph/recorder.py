@@ -16,7 +16,7 @@ from rclpy.qos import QoSProfile
 from std_msgs.msg import UInt64
 
 from msr_common import topics
-from msr_orchestrator.bag_writer import BagWriter
+from msr_orchestrator.bag.writer import BagWriter
 from msr_ros import qos
 from msr_ros.msgdefs import import_type, log_time_ns, schema_text, type_hash
 from msr_ros.runtime import MsrNode, main_for

@@ -1,0 +1,1 @@
+"""Studies on the in-process fast path: campaigns, Table 1, and the speed bench."""
