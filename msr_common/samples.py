@@ -6,6 +6,7 @@ them directly. Arrays are float64; times are sim seconds.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,7 +52,7 @@ class NavSample:
 
 
 @dataclass(frozen=True)
-class ThrusterCommand:
+class CommandSample:
     """Thruster management output for the control period starting at ``t_s``."""
 
     t_s: float
@@ -67,3 +68,57 @@ class ThrusterCommand:
     """(3,) force the controller asked for, body frame, N."""
     torque_body_nm: Array
     """(3,) torque the controller asked for, body frame, N m."""
+
+
+@dataclass(frozen=True)
+class FdiSample:
+    """FDI output for one NAV sample (published as ``msr_interfaces/FdiStatus``).
+
+    Attributes
+    ----------
+    t_s : float
+        NAV measurement time t_m, s.
+    residual : (3,) ndarray
+        r(k), m (NaN when the sample was rejected).
+    residual_norm : float
+        ‖r(k)‖₂, m (NaN when rejected).
+    threshold : float
+        J_T, m.
+    detected : bool
+        Fault declared by (32) at or before this sample (latched).
+    sigma : tuple[int, int, int]
+        σ_j(k) of (33), 1..8, 0 before isolation starts or when no thruster is eligible.
+    isolated_thruster : int
+        Confirmed faulty thruster 1..8 (latched at the first confirmation), 0 none.
+    confirmed : bool
+        ``isolated_thruster != 0``.
+    correlations : (8,) ndarray
+        'single': (1/N) Σ r_j u_i of the residual used; 'smallest' and 'vote': per thruster the
+        signed value of smallest magnitude over the three residuals; 'direction': cosine of the
+        estimated fault force with each thruster's LVLH direction. Zeros before isolation.
+    validity : int
+        :class:`msr_fdi_node.validity.Validity` code.
+    candidate : int
+        σ(k), the combined index before confirmation (0 none).
+    armed : bool
+        The decision test is active (start-up transient over).
+    detection_time_s : float
+        t_m of the declaration, NaN if none.
+    isolation_time_s : float
+        t_m of the confirmation, NaN if none.
+    """
+
+    t_s: float
+    residual: Array
+    residual_norm: float
+    threshold: float
+    detected: bool
+    sigma: tuple[int, int, int]
+    isolated_thruster: int
+    confirmed: bool
+    correlations: Array
+    validity: int
+    candidate: int = 0
+    armed: bool = False
+    detection_time_s: float = math.nan
+    isolation_time_s: float = math.nan

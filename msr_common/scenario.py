@@ -365,7 +365,7 @@ Eigenvalue = Annotated[float, Field(ge=-1e3, le=-1e-3, allow_inf_nan=False)]
 time constants of the slowest, 6/0.001 s = 100 min)."""
 
 
-class Fdi(_Strict):
+class FdiSettings(_Strict):
     """FDI design and run-time settings (section 3.2)."""
 
     design: Literal["paper", "improved"] = "paper"
@@ -400,7 +400,7 @@ class Fdi(_Strict):
     """'correlation': eq. (33); 'direction': the estimated fault force against each thruster's direction."""
 
     @model_validator(mode="after")
-    def _stable_distinct(self) -> Fdi:
+    def _stable_distinct(self) -> FdiSettings:
         ev = sorted(self.eigenvalues)
         for a, b in itertools.pairwise(ev):
             if b - a < 1e-6 * max(abs(a), abs(b)):
@@ -438,7 +438,7 @@ class Scenario(_Strict):
     """The 6-DOF PD controller."""
     fault: Fault | None
     """The injected thruster fault, or null for a fault-free run."""
-    fdi: Fdi = Fdi()
+    fdi: FdiSettings = FdiSettings()
     """FDI design and run-time settings."""
 
     @model_validator(mode="after")

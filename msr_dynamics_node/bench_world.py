@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from msr_common.samples import ThrusterCommand
+from msr_common.samples import CommandSample
 from msr_common.scenario import load_scenario
 from msr_dynamics_node.pulses import idle_command
 from msr_dynamics_node.world import World
@@ -22,9 +22,9 @@ from msr_dynamics_node.world import World
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "stuck_open.yaml"
 
 
-def _firing_command(t_s: float) -> ThrusterCommand:
+def _firing_command(t_s: float) -> CommandSample:
     on = np.array([0.02, 0.0, 0.031, 0.0, 0.05, 0.012, 0.0, 0.017])
-    return ThrusterCommand(t_s, on / 0.1, on, 0.1, np.full(8, 0.005), np.zeros(3), np.zeros(3))
+    return CommandSample(t_s, on / 0.1, on, 0.1, np.full(8, 0.005), np.zeros(3), np.zeros(3))
 
 
 def _time(label: str, fn, periods: int, repeats: int = 5) -> None:

@@ -2,7 +2,7 @@
 
 Pulse model
 -----------
-A :class:`~msr_common.samples.ThrusterCommand` stamped ``t_k`` gives thruster i one pulse
+A :class:`~msr_common.samples.CommandSample` stamped ``t_k`` gives thruster i one pulse
 that starts at ``s = t_k + delay_s``. Its open fraction ramps linearly from 0 to 1 over the
 rise time ``r = rise_times_s[i]``, stays at 1, and from ``s + T`` (``T = on_times_s[i]``)
 ramps linearly back to 0 over ``r``::
@@ -27,7 +27,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from msr_common.samples import ThrusterCommand
+from msr_common.samples import CommandSample
 from msr_common.scenario import N_THRUSTERS
 from msr_dynamics_node.thrusters import ThrusterFault
 
@@ -48,7 +48,7 @@ def _ramp_open_time(x: Array, r: Array, half_inv_r: Array) -> Array:
     return xp
 
 
-def command_pulses(command: ThrusterCommand) -> tuple[Array, Array, Array]:
+def command_pulses(command: CommandSample) -> tuple[Array, Array, Array]:
     """Pulse start times, on-times and rise times, each (8,), s, of one command; validated.
 
     Raises
@@ -94,7 +94,7 @@ class PulseTrain:
         self._edges = np.stack((self.start_s, self.start_s + self.on_s))  # (2, K, 8): ramp-up and ramp-down starts
 
     @classmethod
-    def from_commands(cls, commands: Sequence[ThrusterCommand]) -> PulseTrain:
+    def from_commands(cls, commands: Sequence[CommandSample]) -> PulseTrain:
         """Pulses of ``commands`` (any order; none gives a train that never fires)."""
         if not commands:
             z = np.zeros((0, N_THRUSTERS))
@@ -161,13 +161,13 @@ class PulseTrain:
 
 
 def mean_fractions(
-    commands: Sequence[ThrusterCommand], t0_s: float, t1_s: float, fault: ThrusterFault | None = None
+    commands: Sequence[CommandSample], t0_s: float, t1_s: float, fault: ThrusterFault | None = None
 ) -> Array:
     """Exact mean delivered open fraction (8,) over ``[t0_s, t1_s)`` of the pulses of ``commands``.
 
     Parameters
     ----------
-    commands : sequence of ThrusterCommand
+    commands : sequence of CommandSample
         Every command whose pulses may act in the interval (older ones add nothing).
     t0_s, t1_s : float
         Interval, sim s, ``t1_s > t0_s``.
@@ -177,10 +177,10 @@ def mean_fractions(
     return PulseTrain.from_commands(commands).mean_fractions(t0_s, t1_s, fault)
 
 
-def idle_command(t_s: float, delay_s: float = 0.1, rise_time_s: float = 0.0) -> ThrusterCommand:
+def idle_command(t_s: float, delay_s: float = 0.1, rise_time_s: float = 0.0) -> CommandSample:
     """A command that fires nothing for the period starting at ``t_s`` (for coasting and tests)."""
     z = np.zeros(N_THRUSTERS)
-    return ThrusterCommand(
+    return CommandSample(
         t_s=float(t_s),
         open_rates=z.copy(),
         on_times_s=z.copy(),

@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msr_common import rotations
-from msr_common.samples import ThrusterCommand, Truth
+from msr_common.samples import CommandSample, Truth
 from msr_common.scenario import N_THRUSTERS, Scenario
 from msr_dynamics_node import frames
 from msr_dynamics_node.environment import MARS_ROTATION_RATE_RADPS, BallisticCoefficients
@@ -352,7 +352,7 @@ class World:
         )
 
     # ------------------------------------------------------------------ stepping
-    def apply(self, command: ThrusterCommand) -> None:
+    def apply(self, command: CommandSample) -> None:
         """Take the thruster command for the period starting at ``t_k``; call once per period before :meth:`advance`.
 
         Raises

@@ -3,7 +3,7 @@
 Time alignment
 --------------
 The residual at NAV measurement time t_m uses the thruster open rates commanded for t_m,
-i.e. the :class:`~msr_common.samples.ThrusterCommand` whose ``t_s`` equals
+i.e. the :class:`~msr_common.samples.CommandSample` whose ``t_s`` equals
 ``nav.measurement_t_s`` (within a quarter of the control period). The caller (the ROS node
 or the in-process runner) keeps a short history of commands by stamp and passes the one it
 matched, or ``None``; a missing or mismatched command gives ``NO_COMMAND``.
@@ -45,12 +45,11 @@ the declaration and fills it from there.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from msr_common.samples import NavSample, ThrusterCommand
+from msr_common.samples import CommandSample, FdiSample, NavSample
 from msr_common.scenario import Scenario
 from msr_fdi_node.design import Design, design_from_scenario
 from msr_fdi_node.isolation import (
@@ -68,60 +67,6 @@ from msr_fdi_node.residual_generator import ResidualGenerator
 from msr_fdi_node.validity import Validity
 
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class FdiStatus:
-    """FDI output for one NAV sample.
-
-    Attributes
-    ----------
-    t_s : float
-        NAV measurement time t_m, s.
-    residual : (3,) ndarray
-        r(k), m (NaN when the sample was rejected).
-    residual_norm : float
-        ‖r(k)‖₂, m (NaN when rejected).
-    threshold : float
-        J_T, m.
-    detected : bool
-        Fault declared by (32) at or before this sample (latched).
-    sigma : tuple[int, int, int]
-        σ_j(k) of (33), 1..8, 0 before isolation starts or when no thruster is eligible.
-    isolated_thruster : int
-        Confirmed faulty thruster 1..8 (latched at the first confirmation), 0 none.
-    confirmed : bool
-        ``isolated_thruster != 0``.
-    correlations : (8,) ndarray
-        'single': (1/N) Σ r_j u_i of the residual used; 'smallest' and 'vote': per thruster the
-        signed value of smallest magnitude over the three residuals; 'direction': cosine of the
-        estimated fault force with each thruster's LVLH direction. Zeros before isolation.
-    validity : int
-        :class:`Validity` code.
-    candidate : int
-        σ(k), the combined index before confirmation (0 none).
-    armed : bool
-        The decision test is active (start-up transient over).
-    detection_time_s : float
-        t_m of the declaration, NaN if none.
-    isolation_time_s : float
-        t_m of the confirmation, NaN if none.
-    """
-
-    t_s: float
-    residual: Array
-    residual_norm: float
-    threshold: float
-    detected: bool
-    sigma: tuple[int, int, int]
-    isolated_thruster: int
-    confirmed: bool
-    correlations: Array
-    validity: int
-    candidate: int = 0
-    armed: bool = False
-    detection_time_s: float = math.nan
-    isolation_time_s: float = math.nan
 
 
 _DESIGN_CACHE: dict[str, Design] = {}
@@ -282,9 +227,9 @@ class Fdi:
         )
 
     # ---------------------------------------------------------------- step
-    def _status(self, t: float, residual: Array, norm: float, code: Validity, armed: bool) -> FdiStatus:
+    def _status(self, t: float, residual: Array, norm: float, code: Validity, armed: bool) -> FdiSample:
         """The status of this sample: its residual and validity, and the latched decision and isolation."""
-        return FdiStatus(
+        return FdiSample(
             t_s=t,
             residual=residual.copy(),
             residual_norm=norm,
@@ -301,7 +246,7 @@ class Fdi:
             isolation_time_s=self.isolation_time_s,
         )
 
-    def _rejected(self, t: float, code: Validity) -> FdiStatus:
+    def _rejected(self, t: float, code: Validity) -> FdiSample:
         return self._status(t, self._nan3, math.nan, code, self._armed(t) if math.isfinite(t) else False)
 
     def _armed(self, t: float) -> bool:
@@ -319,7 +264,7 @@ class Fdi:
         self.initialised = True
         self.t_init = t
 
-    def step(self, nav: NavSample, command: ThrusterCommand | None) -> FdiStatus:
+    def step(self, nav: NavSample, command: CommandSample | None) -> FdiSample:
         """Process one NAV sample and the command matched to its measurement time (see module doc)."""
         try:
             t = float(nav.measurement_t_s)

@@ -16,9 +16,8 @@ from collections import OrderedDict, deque
 import numpy as np
 
 from msr_common import topics
-from msr_common.samples import NavSample
+from msr_common.samples import FdiSample, NavSample
 from msr_fdi_node.fdi import Fdi
-from msr_fdi_node.fdi import FdiStatus as StatusRecord
 from msr_interfaces.msg import FdiStatus, NavSolution, ThrusterCommand
 from msr_ros import qos
 from msr_ros.convert import command_from_msg, from_stamp, nav_from_msg, stamp, to_ns
@@ -29,7 +28,7 @@ COMMAND_HISTORY = 64
 """Commands kept by stamp: NAV latency plus any reordering, in control periods."""
 
 
-def status_to_msg(status: StatusRecord, t_ns: int) -> FdiStatus:
+def status_to_msg(status: FdiSample, t_ns: int) -> FdiStatus:
     m = FdiStatus()
     m.header.stamp = stamp(t_ns)
     m.header.frame_id = "target_lvlh"

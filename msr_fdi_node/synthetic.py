@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-from msr_common.samples import NavSample, ThrusterCommand
+from msr_common.samples import CommandSample, NavSample
 
 Array = NDArray[np.float64]
 
@@ -28,7 +28,7 @@ class SyntheticRun:
     """Samples of one synthetic run: ``navs[k]`` and ``commands[k]`` share the time k Ts."""
 
     navs: list[NavSample]
-    commands: list[ThrusterCommand]
+    commands: list[CommandSample]
     truth: Array
     """(n_steps, 6) true state at each sample time."""
 
@@ -88,7 +88,7 @@ def simulate_linear(
         cmds.append(u)
         navs.append(NavSample(t_s=t + ts_s, measurement_t_s=t, lidar_position_m=y_m, q_chaser=q, q_target=q))
         commands.append(
-            ThrusterCommand(
+            CommandSample(
                 t_s=t,
                 open_rates=u,
                 on_times_s=u * ts_s,

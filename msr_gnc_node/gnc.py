@@ -1,6 +1,6 @@
 """The GNC chain of one run: estimation → guidance → control → allocation → modulation.
 
-:class:`Gnc` turns the NAV sample published at ``t_k`` into the ThrusterCommand for the
+:class:`Gnc` turns the NAV sample published at ``t_k`` into the CommandSample for the
 period ``[t_k, t_k + Ts)``. The estimators are corrected with the measurement of
 ``t_k - L Ts`` and propagated over the latency with the impulses the modulator delivered;
 the impulse commanded at ``t_j`` is taken to act over period ``j + d``, with
@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from msr_common import rotations
 from msr_common.cw import mean_motion_radps
-from msr_common.samples import NavSample, ThrusterCommand
+from msr_common.samples import CommandSample, NavSample
 from msr_common.scenario import Scenario
 
 from .allocation import ThrusterAllocator
@@ -55,7 +55,7 @@ class GncEstimate:
 
 
 class Gnc:
-    """One run's GNC: ``step(nav) -> ThrusterCommand`` (deterministic for a given seed).
+    """One run's GNC: ``step(nav) -> CommandSample`` (deterministic for a given seed).
 
     Parameters
     ----------
@@ -107,14 +107,14 @@ class Gnc:
             raise ValueError(f"{what}={t_s} s is not a whole number of control periods ({self.ts} s)")
         return k
 
-    def coast(self, t_s: float) -> ThrusterCommand:
+    def coast(self, t_s: float) -> CommandSample:
         """Zero command for the period starting at ``t_s`` (delay and rise-time streams advance)."""
         zero3 = np.zeros(3)
         cmd = self.modulator.command(t_s, np.zeros(self.modulator.n_thrusters), zero3, zero3)
         return cmd
 
-    def step(self, nav: NavSample) -> ThrusterCommand:
-        """ThrusterCommand for ``[nav.t_s, nav.t_s + Ts)`` from the NAV sample published at ``nav.t_s``.
+    def step(self, nav: NavSample) -> CommandSample:
+        """CommandSample for ``[nav.t_s, nav.t_s + Ts)`` from the NAV sample published at ``nav.t_s``.
 
         Raises
         ------

@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msr_common.random_streams import stream
-from msr_common.samples import ThrusterCommand
+from msr_common.samples import CommandSample
 from msr_common.scenario import Scenario
 
 Array = NDArray[np.float64]
@@ -86,7 +86,7 @@ class BoundedDelay:
 
 
 class PulseModulator:
-    """Open rates to ThrusterCommand (on-times, delay, rise times) for each control period.
+    """Open rates to CommandSample (on-times, delay, rise times) for each control period.
 
     Parameters
     ----------
@@ -131,14 +131,14 @@ class PulseModulator:
         self._carry = d - on
         return on
 
-    def command(self, t_s: float, open_rates: Array, force_body_n: Array, torque_body_nm: Array) -> ThrusterCommand:
-        """ThrusterCommand for the period starting at ``t_s``; advances the delay and rise-time streams."""
+    def command(self, t_s: float, open_rates: Array, force_body_n: Array, torque_body_nm: Array) -> CommandSample:
+        """CommandSample for the period starting at ``t_s``; advances the delay and rise-time streams."""
         on = self.on_times(open_rates)
         delay = self.delay.next()
         r = self.rise_time_s + self._rng_rise.uniform(
             -self.rise_time_uncertainty_s, self.rise_time_uncertainty_s, self.n_thrusters
         )
-        return ThrusterCommand(
+        return CommandSample(
             t_s=float(t_s),
             open_rates=np.clip(np.asarray(open_rates, float), 0.0, 1.0),
             on_times_s=on,

@@ -10,8 +10,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import Quaternion, Vector3, WrenchStamped
 from nav_msgs.msg import Odometry
 
-from msr_common.samples import NavSample, Truth
-from msr_common.samples import ThrusterCommand as CommandRecord
+from msr_common.samples import CommandSample, NavSample, Truth
 from msr_interfaces.msg import FaultTruth, NavSolution, ThrusterCommand
 
 NS = 1_000_000_000
@@ -124,7 +123,7 @@ def nav_from_msg(m: NavSolution) -> NavSample:
     )
 
 
-def command_to_msgs(cmd: CommandRecord) -> tuple[ThrusterCommand, WrenchStamped]:
+def command_to_msgs(cmd: CommandSample) -> tuple[ThrusterCommand, WrenchStamped]:
     m = ThrusterCommand()
     m.header.stamp = stamp(to_ns(cmd.t_s))
     m.header.frame_id = "chaser_body"
@@ -139,8 +138,8 @@ def command_to_msgs(cmd: CommandRecord) -> tuple[ThrusterCommand, WrenchStamped]
     return m, w
 
 
-def command_from_msg(m: ThrusterCommand) -> CommandRecord:
-    return CommandRecord(
+def command_from_msg(m: ThrusterCommand) -> CommandSample:
+    return CommandSample(
         t_s=from_stamp(m.header.stamp) / NS,
         open_rates=np.array(m.open_rates, dtype=np.float64),
         on_times_s=np.array(m.on_times_s, dtype=np.float64),

@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from msr_common.samples import NavSample, ThrusterCommand, Truth
+from msr_common.samples import CommandSample, FdiSample, NavSample, Truth
 from msr_common.scenario import Scenario
 from msr_dynamics_node.world import World
 from msr_fdi_node.design import Design
 from msr_fdi_node.evaluation import evaluate
-from msr_fdi_node.fdi import Fdi, FdiStatus
+from msr_fdi_node.fdi import Fdi
 from msr_gnc_node.gnc import Gnc
 from msr_gnc_node.nav_model import NavModel
 
@@ -49,7 +49,7 @@ class Flight:
     attitude_error_deg: NDArray[np.float64]
     """(K+1,) chaser attitude away from LVLH-aligned."""
     navs: list[NavSample]
-    commands: list[ThrusterCommand]
+    commands: list[CommandSample]
     """As the FDI receives them (wire form: stamp times, no wrench)."""
 
     @property
@@ -62,7 +62,7 @@ class FdiRun:
     """FDI statuses of one flight, one per NAV sample."""
 
     flight: Flight
-    statuses: list[FdiStatus]
+    statuses: list[FdiSample]
     threshold: float
 
     def arrays(self) -> dict[str, NDArray[Any]]:
@@ -99,7 +99,7 @@ def fly(scenario: Scenario) -> Flight:
     vel = np.empty((n + 1, 3))
     att = np.empty(n + 1)
     navs: list[NavSample] = []
-    commands: list[ThrusterCommand] = []
+    commands: list[CommandSample] = []
     zero3 = np.zeros(3)
     for k in range(n + 1):
         truth: Truth = replace(world.truth(), t_s=k * period_ns / NS)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from msr_common import rotations
-from msr_common.samples import ThrusterCommand
+from msr_common.samples import CommandSample
 from msr_common.scenario import load_scenario
 from msr_dynamics_node.pulses import idle_command
 from msr_dynamics_node.world import World
@@ -67,7 +67,7 @@ def test_constant_torque_about_a_principal_axis_gives_linear_rate():
     delay, rise = 0.1, 0.005
     wy0 = w.inertial_state().rate_body_radps[1]  # LVLH-aligned start: the orbit rate about body y
     for _ in range(20):  # 2 s
-        cmd = ThrusterCommand(w.t_s, on / 0.1, on.copy(), delay, np.full(8, rise), np.zeros(3), np.zeros(3))
+        cmd = CommandSample(w.t_s, on / 0.1, on.copy(), delay, np.full(8, rise), np.zeros(3), np.zeros(3))
         w.apply(cmd)
         w.advance()
         rate = w.inertial_state().rate_body_radps

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from msr_common.samples import ThrusterCommand
+from msr_common.samples import CommandSample
 from msr_common.scenario import FaultType, load_scenario
 from msr_dynamics_node.pulses import PulseTrain, idle_command
 from msr_dynamics_node.thrusters import ThrusterFault
@@ -26,7 +26,7 @@ FAULTS = {
 
 
 def command(t, on=ON, delay=0.1, rise=0.005):
-    return ThrusterCommand(t, on / TS, on, delay, np.full(8, rise), np.zeros(3), np.zeros(3))
+    return CommandSample(t, on / TS, on, delay, np.full(8, rise), np.zeros(3), np.zeros(3))
 
 
 def train():

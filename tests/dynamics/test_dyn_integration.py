@@ -29,7 +29,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from msr_common import rotations
-from msr_common.samples import ThrusterCommand
+from msr_common.samples import CommandSample
 from msr_common.scenario import load_scenario
 from msr_dynamics_node import frames
 from msr_dynamics_node.pulses import PulseTrain, idle_command
@@ -62,7 +62,7 @@ def test_world_matches_solve_ivp_on_full_perturbed_model():
     for k in range(TOTAL_PERIODS):
         t = k * TS
         c = (
-            ThrusterCommand(t, ON / TS, ON.copy(), 0.1, np.zeros(8), np.zeros(3), np.zeros(3))
+            CommandSample(t, ON / TS, ON.copy(), 0.1, np.zeros(8), np.zeros(3), np.zeros(3))
             if k < FIRING_PERIODS
             else idle_command(t)
         )

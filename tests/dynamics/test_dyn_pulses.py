@@ -1,4 +1,4 @@
-"""Pulse profile of a ThrusterCommand and the exact impulse delivered by the World."""
+"""Pulse profile of a CommandSample and the exact impulse delivered by the World."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from msr_common.samples import ThrusterCommand
+from msr_common.samples import CommandSample
 from msr_common.scenario import load_scenario
 from msr_dynamics_node.pulses import PulseTrain, idle_command, mean_fractions
 from msr_dynamics_node.world import World
@@ -18,7 +18,7 @@ TS = 0.1
 
 def command(t, on, delay=0.1, rise=0.005):
     on = np.asarray(on, dtype=float)
-    return ThrusterCommand(
+    return CommandSample(
         t, on / TS, on, delay, np.broadcast_to(np.asarray(rise, float), (8,)).copy(), np.zeros(3), np.zeros(3)
     )
 

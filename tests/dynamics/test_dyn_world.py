@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from msr_common import rotations
-from msr_common.samples import ThrusterCommand
+from msr_common.samples import CommandSample
 from msr_common.scenario import load_scenario
 from msr_dynamics_node import frames
 from msr_dynamics_node.pulses import idle_command
@@ -76,7 +76,7 @@ def test_runs_are_deterministic():
     rng = np.random.default_rng(2)
     for _ in range(30):
         on = rng.uniform(0, 0.1, 8)
-        cmd = ThrusterCommand(worlds[0].t_s, on / 0.1, on, 0.1, np.full(8, 0.005), np.zeros(3), np.zeros(3))
+        cmd = CommandSample(worlds[0].t_s, on / 0.1, on, 0.1, np.full(8, 0.005), np.zeros(3), np.zeros(3))
         for w in worlds:
             w.apply(cmd)
             w.advance()

@@ -14,7 +14,7 @@ import numpy as np
 
 from msr_common import rotations
 from msr_common.cw import cw_discrete, mean_motion_radps
-from msr_common.samples import ThrusterCommand, Truth
+from msr_common.samples import CommandSample, Truth
 from msr_common.scenario import Scenario
 from msr_common.thruster_layout import wrench_matrix
 
@@ -39,7 +39,7 @@ class SimplePlant:
         self.w = np.array(ini.rate_body_radps, dtype=float)
         self.t = 0.0
         self.k = 0
-        self.pending: ThrusterCommand | None = None
+        self.pending: CommandSample | None = None
         self.fuel_s = 0.0
 
     def truth(self) -> Truth:
@@ -56,7 +56,7 @@ class SimplePlant:
             target_velocity_inertial_mps=np.zeros(3),
         )
 
-    def advance(self, cmd: ThrusterCommand) -> None:
+    def advance(self, cmd: CommandSample) -> None:
         """Apply the previous command's wrench over one period, then queue ``cmd``."""
         wrench = np.zeros(6)
         if self.pending is not None:

@@ -26,11 +26,10 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from msr_common import topics
-from msr_common.samples import NavSample, ThrusterCommand
+from msr_common.samples import CommandSample, NavSample
 from msr_common.scenario import load_scenario
 from msr_fdi_node.fdi import Fdi, Validity
-from msr_interfaces.msg import FdiStatus, NavSolution
-from msr_interfaces.msg import ThrusterCommand as CommandMsg
+from msr_interfaces.msg import FdiStatus, NavSolution, ThrusterCommand
 from msr_orchestrator.graph.domain import DomainLease
 from msr_orchestrator.graph.launch import GraphRun, node_processes
 from msr_orchestrator.studies.fast_path import fly
@@ -50,7 +49,7 @@ class Nav:
 
     sample: NavSample
     expect: Validity
-    accepted_command: ThrusterCommand | None = None
+    accepted_command: CommandSample | None = None
     """For an accepted sample: the command the core is fed in the reference replay."""
 
 
@@ -58,7 +57,7 @@ def _bad(nav: NavSample, **change: object) -> NavSample:
     return replace(nav, **change)
 
 
-def schedule(navs: list[NavSample], commands: list[ThrusterCommand]) -> list[list[object]]:
+def schedule(navs: list[NavSample], commands: list[CommandSample]) -> list[list[object]]:
     """Per step k, what to publish in order: Clock stamps (int ns), ``Nav``s and commands.
 
     The clean order of step k is /clock t_k, the NAV sample published at t_k (measured at t_{k-1},
@@ -141,7 +140,7 @@ class Harness:
         rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("msr_fdi_harness", context=self.context)
         self.nav = self.node.create_publisher(NavSolution, topics.NAV_SOLUTION, qos.DATA)
-        self.cmd = self.node.create_publisher(CommandMsg, topics.THRUSTER_COMMAND, qos.DATA)
+        self.cmd = self.node.create_publisher(ThrusterCommand, topics.THRUSTER_COMMAND, qos.DATA)
         self.clock = self.node.create_publisher(Clock, topics.CLOCK, qos.DATA)
         self.statuses: list[FdiStatus] = []
         self.node.create_subscription(FdiStatus, topics.FDI_STATUS, self.statuses.append, qos.DATA)
