@@ -6,7 +6,8 @@ Frame: x along V-bar, y = -H-bar, z along R-bar (towards Mars). State
     ẍ = 2n ż,   ÿ = -n² y,   z̈ = 3n² z - 2n ẋ   (+ F/m)
 
 with ``n = sqrt(GM / a³)`` and ``a`` the target orbit radius (eq. 26). One implementation for the
-dynamics' checks, guidance and control, and the FDI design model.
+dynamics' checks, guidance and control, and the FDI design model. Plain numbers in, arrays out: the
+scenario's validator uses :func:`mean_motion` too, so nothing here reads a scenario.
 """
 
 from __future__ import annotations
@@ -17,14 +18,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from msr_common.scenario import Scenario
-
 Array = NDArray[np.float64]
-
-
-def orbit_radius_m(scenario: Scenario) -> float:
-    """Radius ``a`` of the circular target orbit, m (equatorial radius plus altitude)."""
-    return float(scenario.mars.equatorial_radius_m + scenario.orbit.altitude_m)
 
 
 def mean_motion(gm_m3ps2: float, semi_major_axis_m: float) -> float:
@@ -40,11 +34,6 @@ def mean_motion(gm_m3ps2: float, semi_major_axis_m: float) -> float:
     if not (gm_m3ps2 > 0 and semi_major_axis_m > 0):
         raise ValueError(f"mean_motion needs positive GM and semi-major axis, got gm={gm_m3ps2}, a={semi_major_axis_m}")
     return math.sqrt(gm_m3ps2 / semi_major_axis_m**3)
-
-
-def mean_motion_radps(scenario: Scenario) -> float:
-    """Orbital rate ``n`` of the scenario's target, rad/s (eq. 26, a = equatorial radius + altitude)."""
-    return mean_motion(scenario.mars.gm_m3ps2, orbit_radius_m(scenario))
 
 
 def lvlh_rate_lvlh_radps(n: float) -> Array:

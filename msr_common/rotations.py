@@ -63,6 +63,16 @@ def conjugate(q: Array) -> Array:
     return np.array([-q[0], -q[1], -q[2], q[3]])
 
 
+def relative(q_i_a: Array, q_i_b: Array) -> Array:
+    """``q_A_B = conj(q_I_A) ⊗ q_I_B`` (4,), normalised: rotates frame-B vectors into frame A.
+
+    Both unit quaternions (4,) rotate into a common frame I; e.g. the NAV's ``q_lvlh_body`` from
+    ``Q_tgt = q_I_LVLH`` and ``Q_chs = q_I_body`` (the quaternion form of :func:`relative_dcm`).
+    """
+    q = multiply(conjugate(q_i_a), q_i_b)
+    return q / np.linalg.norm(q)
+
+
 def from_rotation_vector(phi: Array) -> Array:
     """Unit quaternion (4,) of the rotation vector ``phi`` (3,), rad (axis times angle)."""
     angle = float(np.linalg.norm(phi))
@@ -86,3 +96,23 @@ def angle_between(p: Array, q: Array) -> float:
     """Angle of the rotation taking ``p`` to ``q``, rad, in [0, π]."""
     d = abs(float(np.dot(p, q))) / (np.linalg.norm(p) * np.linalg.norm(q))
     return 2.0 * float(np.arccos(min(1.0, d)))
+
+
+def unit(q: Array) -> Array | None:
+    """``q / ‖q‖`` (4,), or None for a (nearly) zero quaternion (‖q‖² ≤ 1e-12), which names no rotation."""
+    n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
+    if not n2 > 1e-12:
+        return None
+    return q / np.sqrt(n2)
+
+
+def relative_dcm(q_i_a: Array, q_i_b: Array) -> Array | None:
+    """``R_A_B = dcm(q_I_A)ᵀ dcm(q_I_B)`` (3, 3): rotates frame-B vectors into frame A.
+
+    Both quaternions (4,) rotate into a common frame I and are normalised first; None when either is
+    (nearly) zero. For the FDI, A is the target LVLH frame and B the chaser body: R(Q_tgt, Q_chs) of eq. (28).
+    """
+    u_a, u_b = unit(q_i_a), unit(q_i_b)
+    if u_a is None or u_b is None:
+        return None
+    return dcm(u_a).T @ dcm(u_b)

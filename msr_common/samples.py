@@ -1,18 +1,21 @@
 """Plain records passed between the cores, one per control step.
 
-The nodes turn each of these into one ROS message and back; the in-process runner passes
-them directly. Arrays are float64; times are sim seconds.
+The nodes turn each of these into one ROS message and back (:mod:`msr_common.wire`); the
+in-process runner passes them directly. Arrays are float64; times are sim seconds.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
+Ints = NDArray[np.int64]
+Flags = NDArray[np.bool_]
 
 
 @dataclass(frozen=True)
@@ -71,6 +74,32 @@ class CommandSample:
 
 
 @dataclass(frozen=True)
+class FaultSample:
+    """The scenario's thruster fault as seen at one time (published as ``msr_interfaces/FaultTruth``).
+
+    Attributes
+    ----------
+    thruster : int
+        1..8.
+    type : str
+        ``"stuck_open"``, ``"stuck_closed"``, ``"stuck_at"`` or ``"loss_of_efficiency"``.
+    value : float or None
+        ``c`` or ``ψ`` of eq. (30); None for stuck open/closed.
+    onset_s, end_s : float
+        Window ``[onset_s, end_s)``, sim s.
+    active : bool
+        Whether the fault acts at the time asked.
+    """
+
+    thruster: int
+    type: str
+    value: float | None
+    onset_s: float
+    end_s: float
+    active: bool
+
+
+@dataclass(frozen=True)
 class FdiSample:
     """FDI output for one NAV sample (published as ``msr_interfaces/FdiStatus``).
 
@@ -122,3 +151,72 @@ class FdiSample:
     armed: bool = False
     detection_time_s: float = math.nan
     isolation_time_s: float = math.nan
+
+
+@dataclass(frozen=True)
+class FdiTrace:
+    """The FDI statuses of a run as columns, one row per status (K rows), in publication order.
+
+    Built from :class:`FdiSample` records (:meth:`from_samples`) or from ``msr_interfaces/FdiStatus``
+    messages (``msr_common.wire.fdi_trace``); the fields are those of :class:`FdiSample`.
+
+    Attributes
+    ----------
+    t_s : (K,) ndarray
+        Publication instants t_k of the NAV samples answered (the status stamps), s.
+    residual : (K, 3) ndarray
+        r(k), m; NaN rows for rejected samples.
+    residual_norm : (K,) ndarray
+        ‖r(k)‖₂, m; NaN for rejected samples.
+    threshold : (K,) ndarray
+        J_T, m.
+    armed, detected : (K,) bool ndarray
+        The decision test is active; the latched declaration of (32).
+    sigma : (K, 3) int ndarray
+        σ_j(k) of (33), 0 before isolation starts.
+    candidate : (K,) int ndarray or None
+        σ(k) before confirmation; None when built from messages, which do not carry it.
+    isolated_thruster : (K,) int ndarray
+        Latched confirmed thruster of (34), 0 none.
+    confirmed : (K,) bool ndarray
+    correlations : (K, 8) ndarray
+        The isolation scores of each thruster (see :class:`FdiSample`).
+    validity : (K,) int ndarray
+        :class:`msr_fdi_node.validity.Validity` codes.
+    """
+
+    t_s: Array
+    residual: Array
+    residual_norm: Array
+    threshold: Array
+    armed: Flags
+    detected: Flags
+    sigma: Ints
+    candidate: Ints | None
+    isolated_thruster: Ints
+    confirmed: Flags
+    correlations: Array
+    validity: Ints
+
+    @classmethod
+    def from_samples(
+        cls, samples: Sequence[FdiSample], t_s: Sequence[float] | Array, with_candidate: bool = True
+    ) -> FdiTrace:
+        """The columns of ``samples`` (K) published at ``t_s`` (K,), s; ``candidate`` None unless ``with_candidate``."""
+        t = np.asarray(t_s, dtype=np.float64)
+        if t.shape != (len(samples),):
+            raise ValueError(f"t_s has shape {t.shape}, expected ({len(samples)},): one time per status")
+        return cls(
+            t_s=t,
+            residual=np.array([s.residual for s in samples], dtype=np.float64).reshape(-1, 3),
+            residual_norm=np.array([s.residual_norm for s in samples], dtype=np.float64),
+            threshold=np.array([s.threshold for s in samples], dtype=np.float64),
+            armed=np.array([s.armed for s in samples], dtype=bool),
+            detected=np.array([s.detected for s in samples], dtype=bool),
+            sigma=np.array([s.sigma for s in samples], dtype=np.int64).reshape(-1, 3),
+            candidate=np.array([s.candidate for s in samples], dtype=np.int64) if with_candidate else None,
+            isolated_thruster=np.array([s.isolated_thruster for s in samples], dtype=np.int64),
+            confirmed=np.array([s.confirmed for s in samples], dtype=bool),
+            correlations=np.array([s.correlations for s in samples], dtype=np.float64).reshape(-1, 8),
+            validity=np.array([s.validity for s in samples], dtype=np.int64),
+        )

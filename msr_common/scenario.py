@@ -43,7 +43,7 @@ MAX_SUBSTEPS = 1000
 of one step of the dynamics."""
 MAX_NAV_LATENCY_STEPS = 50
 """Largest NAV latency in control periods: the FDI node keeps the last 64 commands by stamp
-(``COMMAND_HISTORY`` in msr_fdi_node/node.py) to match each sample's measurement instant."""
+(``COMMAND_HISTORY`` in msr_fdi_node/gate.py) to match each sample's measurement instant."""
 MAX_DRAG_DENSITY_KGPM3 = 1e-7
 """Largest atmospheric density at the target's altitude, kg/m³. Chosen: 10^6 times the reference
 exosphere (1e-13); above it drag on the chaser (~13 N at 3.4 km/s for 22 m² C_D A) rivals its 22 N
@@ -77,6 +77,17 @@ class FaultType(StrEnum):
     STUCK_CLOSED = "stuck_closed"
     STUCK_AT = "stuck_at"
     LOSS_OF_EFFICIENCY = "loss_of_efficiency"
+
+
+def check_fault_value(fault_type: str, value: float | None) -> None:
+    """Refuse a fault value that does not fit the kind: c of stuck_at and psi of loss_of_efficiency (eq. 30) are
+    required, the other kinds take none. Raises ValueError naming the value and the type."""
+    kind = FaultType(fault_type)
+    needs = kind in (FaultType.STUCK_AT, FaultType.LOSS_OF_EFFICIENCY)
+    if needs and value is None:
+        raise ValueError(f"value=None: a value is required for type={kind.value}")
+    if not needs and value is not None:
+        raise ValueError(f"value={value} is only meaningful for stuck_at and loss_of_efficiency, not type={kind.value}")
 
 
 def _whole(ratio: float) -> bool:
@@ -346,13 +357,7 @@ class Fault(_Strict):
 
     @model_validator(mode="after")
     def _value_matches_type(self) -> Fault:
-        needs = self.type in (FaultType.STUCK_AT, FaultType.LOSS_OF_EFFICIENCY)
-        if needs and self.value is None:
-            raise ValueError(f"value=None: a value is required for type={self.type.value}")
-        if not needs and self.value is not None:
-            raise ValueError(
-                f"value={self.value} is only meaningful for stuck_at and loss_of_efficiency, not type={self.type.value}"
-            )
+        check_fault_value(self.type, self.value)
         return self
 
     @property
@@ -443,8 +448,6 @@ class Scenario(_Strict):
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
-        from msr_common.cw import mean_motion  # cw imports this module
-
         ts = self.time.control_period_s
         steps = self.nav.latency_s / ts
         if not _whole(steps) or round(steps) > MAX_NAV_LATENCY_STEPS:
@@ -479,7 +482,7 @@ class Scenario(_Strict):
             raise ValueError(
                 f"guidance.capture_position_lvlh_m={capture} is within 1 mm of chaser.initial.position_lvlh_m={start}"
             )
-        n = mean_motion(self.mars.gm_m3ps2, self.mars.equatorial_radius_m + self.orbit.altitude_m)
+        n = self.mean_motion_radps
         if n * ts > MAX_ORBIT_RATE_X_PERIOD:
             raise ValueError(
                 f"time.control_period_s={ts} is {n * ts:.3g} radians of the orbit (mars.gm_m3ps2="
@@ -507,6 +510,13 @@ class Scenario(_Strict):
                     f"thrusters.delay.nominal_s={th.delay.nominal_s}"
                 )
         return self
+
+    @property
+    def mean_motion_radps(self) -> float:
+        """Orbital rate n of the target, rad/s (eq. 26, a = equatorial radius + altitude)."""
+        from msr_common.cw import mean_motion  # cw loads scipy: not at import for the light CLIs
+
+        return mean_motion(self.mars.gm_m3ps2, self.mars.equatorial_radius_m + self.orbit.altitude_m)
 
     @property
     def nav_latency_steps(self) -> int:

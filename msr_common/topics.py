@@ -15,6 +15,10 @@ FDI = "msr_fdi"
 RECORDER = "msr_recorder"
 PLAYER = "msr_player"
 """Replays a bag: publishes the recorded topics of the nodes it stands for."""
+DASHBOARD = "msr_dashboard"
+FOXGLOVE = "msr_foxglove"
+VIEWS: tuple[str, ...] = (DASHBOARD, FOXGLOVE)
+"""The live views: they may join a run's domain (best-effort readers), so they are never foreign to it."""
 
 CLOCK = "/clock"
 TRUTH_RELATIVE = "/msr/truth/relative"

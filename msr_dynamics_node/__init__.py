@@ -1,5 +1,5 @@
 """Dynamics core of the emulator (pure numpy, no ROS): frames, environment, thrusters, pulses, world.
 
-``world.World`` is what the node drives; ``reference_model`` and ``bench_world`` are for
-validation and timing.
+``world.World`` is what the node drives; ``bench_world`` times it (the test oracles are in
+tests/dynamics/oracles.py).
 """

@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> None:
     args = sys.argv[1:] if argv is None else argv
     scenario = load_scenario(args[0] if args else DEFAULT_SCENARIO)
     periods = int(args[1]) if len(args) > 1 else 2000
-    world = World(scenario)
+    world = World.from_scenario(scenario)
     cmds = [_firing_command(k * scenario.time.control_period_s) for k in range(5 * periods + 1)]
     idles = [idle_command(k * scenario.time.control_period_s) for k in range(20 * periods + 1)]
 
@@ -60,11 +60,11 @@ def main(argv: list[str] | None = None) -> None:
 
     print(f"scenario {scenario.name}: {scenario.substeps} RK4 steps of {scenario.time.integration_step_s} s per period")
     _time("apply()+advance(), firing", firing_apply_advance, periods)
-    world = World(scenario)
+    world = World.from_scenario(scenario)
     _time("apply()+advance(), coasting", coast_apply_advance, periods)
     _time("truth()", truth, periods)
     n_run = scenario.n_steps
-    world = World(scenario)
+    world = World.from_scenario(scenario)
     t0 = time.perf_counter()
     firing_apply_advance(n_run // 5)
     per = (time.perf_counter() - t0) / (n_run // 5)

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from msr_common.scenario import Body, Scenario
+from msr_common.scenario import Body, Mars, Perturbations
 
 Array = NDArray[np.float64]
 
@@ -160,47 +160,74 @@ def gravity_gradient_torque(r_body_m: Array, gm_m3ps2: float, inertia_kgm2: Arra
     return 3.0 * gm_m3ps2 / rn**5 * np.cross(r, np.asarray(inertia_kgm2, dtype=float) * r)
 
 
+@dataclass(frozen=True)
 class MarsEnvironment:
-    """Total environmental acceleration of a body, with the perturbations the scenario switches on.
+    """Mars' environment as the dynamics models it: a perturbation switched off has its constant at zero.
 
-    Parameters
+    Attributes
     ----------
-    scenario : msr_common.scenario.Scenario
-        Uses ``scenario.mars`` and ``scenario.perturbations``.
+    gm_m3ps2 : float
+        GM, m³/s².
+    radius_m : float
+        Equatorial radius (the sphere of the altitude and of the shadow), m.
+    j2 : float
+        Unnormalised J2; 0 when J2 is off.
+    reference_density_kgpm3, reference_altitude_m, scale_height_m : float
+        Exponential atmosphere; the density is 0 when drag is off.
+    solar_pressure_npm2 : float
+        Solar radiation pressure at Mars, N/m²; 0 when SRP is off.
+    sun_direction : ndarray, shape (3,)
+        Unit vector from Mars to the Sun, inertial frame.
     rotation_rate_radps : float
         Rotation rate of the atmosphere about inertial z, rad/s.
     """
 
-    def __init__(self, scenario: Scenario, rotation_rate_radps: float = MARS_ROTATION_RATE_RADPS) -> None:
-        m = scenario.mars
-        self.gm_m3ps2 = m.gm_m3ps2
-        self.radius_m = m.equatorial_radius_m
-        self.j2 = m.j2
-        self.atmosphere = m.atmosphere
-        self.solar_pressure_npm2 = m.solar_pressure_npm2
-        self.sun_direction = np.array(m.sun_direction_inertial, dtype=float)
-        self.rotation_rate_radps = rotation_rate_radps
-        self.perturbations = scenario.perturbations
+    gm_m3ps2: float
+    radius_m: float
+    j2: float
+    reference_density_kgpm3: float
+    reference_altitude_m: float
+    scale_height_m: float
+    solar_pressure_npm2: float
+    sun_direction: Array
+    rotation_rate_radps: float = MARS_ROTATION_RATE_RADPS
+
+    @classmethod
+    def of(
+        cls, mars: Mars, perturbations: Perturbations, rotation_rate_radps: float = MARS_ROTATION_RATE_RADPS
+    ) -> MarsEnvironment:
+        """The environment of a scenario's ``mars`` section with its ``perturbations`` switches applied."""
+        atm = mars.atmosphere
+        return cls(
+            gm_m3ps2=mars.gm_m3ps2,
+            radius_m=mars.equatorial_radius_m,
+            j2=mars.j2 if perturbations.j2 else 0.0,
+            reference_density_kgpm3=atm.reference_density_kgpm3 if perturbations.drag else 0.0,
+            reference_altitude_m=atm.reference_altitude_m,
+            scale_height_m=atm.scale_height_m,
+            solar_pressure_npm2=mars.solar_pressure_npm2 if perturbations.srp else 0.0,
+            sun_direction=np.array(mars.sun_direction_inertial, dtype=float),
+            rotation_rate_radps=rotation_rate_radps,
+        )
 
     def gravity(self, r_m: Array) -> Array:
-        """Two-body plus (when on) J2 acceleration (3,), m/s², at inertial ``r_m`` (3,), m."""
+        """Two-body plus J2 acceleration (3,), m/s², at inertial ``r_m`` (3,), m."""
         a = two_body_acceleration(r_m, self.gm_m3ps2)
-        if self.perturbations.j2:
+        if self.j2 != 0.0:
             a = a + j2_acceleration(r_m, self.gm_m3ps2, self.radius_m, self.j2)
         return a
 
     def drag(self, r_m: Array, v_mps: Array, body: BallisticCoefficients) -> Array:
-        """Drag acceleration (3,), m/s² (zero when switched off)."""
-        if not self.perturbations.drag:
+        """Drag acceleration (3,), m/s² (zero without an atmosphere)."""
+        if self.reference_density_kgpm3 == 0.0:
             return np.zeros(3)
-        atm = self.atmosphere
         h = float(np.linalg.norm(r_m)) - self.radius_m
-        rho = atmosphere_density(h, atm.reference_density_kgpm3, atm.reference_altitude_m, atm.scale_height_m)
+        rho = atmosphere_density(h, self.reference_density_kgpm3, self.reference_altitude_m, self.scale_height_m)
         return drag_acceleration(r_m, v_mps, rho, body.drag_m2pkg, self.rotation_rate_radps)
 
     def srp(self, r_m: Array, body: BallisticCoefficients) -> Array:
         """SRP acceleration (3,), m/s² (zero when switched off or in shadow)."""
-        if not self.perturbations.srp:
+        if self.solar_pressure_npm2 == 0.0:
             return np.zeros(3)
         return srp_acceleration(r_m, self.sun_direction, self.solar_pressure_npm2, body.srp_m2pkg, self.radius_m)
 

@@ -15,11 +15,11 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
-from msr_common import topics
+from msr_common import topics, wire
 from msr_dynamics_node.world import World
 from msr_interfaces.msg import FaultTruth, ThrusterCommand
 from msr_ros import qos
-from msr_ros.convert import FAULT_TYPE_CODES, command_from_msg, from_stamp, stamp, truth_to_msgs
+from msr_ros.convert import fault_truth_to_msg, stamp, truth_to_msgs
 from msr_ros.runtime import main_for
 from msr_ros.time_owner import TimeOwnerNode
 
@@ -28,8 +28,8 @@ class DynamicsNode(TimeOwnerNode):
     def __init__(self) -> None:
         super().__init__(topics.DYNAMICS)
         s = self.scenario
-        self.world = World(s)
-        self.period_ns = round(s.time.control_period_s * 1e9)
+        self.world = World.from_scenario(s)
+        self.period_ns = wire.to_ns(s.time.control_period_s)
         self.n_steps = s.n_steps
         self.pub_clock = self.publisher(Clock, topics.CLOCK)
         self.pub_rel = self.publisher(Odometry, topics.TRUTH_RELATIVE)
@@ -41,7 +41,7 @@ class DynamicsNode(TimeOwnerNode):
         self.k = -1  # last published step; -1 before time starts
 
     def _on_command(self, msg: ThrusterCommand) -> None:
-        self.commands[from_stamp(msg.header.stamp)] = msg
+        self.commands[wire.stamp_ns(msg.header.stamp)] = msg
 
     def _publish_step(self) -> None:
         t_ns = self.k * self.period_ns
@@ -49,17 +49,7 @@ class DynamicsNode(TimeOwnerNode):
         rel, tgt = truth_to_msgs(self.world.truth(), t_ns)
         self.pub_rel.publish(rel)
         self.pub_tgt.publish(tgt)
-        f = self.world.fault_truth()
-        fault = FaultTruth()
-        fault.header.stamp = rel.header.stamp
-        if f is not None:
-            fault.thruster = f.thruster
-            fault.fault_type = FAULT_TYPE_CODES[f.type]
-            fault.value = float(f.value or 0.0)
-            fault.onset_s = float(f.onset_s)
-            fault.end_s = float(f.end_s)
-            fault.active = bool(f.active)
-        self.pub_fault.publish(fault)
+        self.pub_fault.publish(fault_truth_to_msg(self.world.fault_truth(), t_ns))
         if self.k > 0:
             self.pub_delivered.publish(Float64MultiArray(data=[float(x) for x in self.world.delivered_fractions]))
         self.report(self.k, self.n_steps)
@@ -82,16 +72,16 @@ class DynamicsNode(TimeOwnerNode):
             if self.k == self.n_steps:
                 self.finished = True
                 return
-            if self.due_in((self.k + 1) * self.period_ns * 1e-9) > 0:
+            if self.due_in(wire.to_s((self.k + 1) * self.period_ns)) > 0:
                 return
-            self.world.apply(command_from_msg(self.commands.pop(self.k * self.period_ns)))
+            self.world.apply(wire.command_sample(self.commands.pop(self.k * self.period_ns)))
             self.world.advance()
             self.k += 1
             self._publish_step()
 
     def spin_timeout(self) -> float:
         if self.speed > 0 and self.k >= 0:
-            return max(0.0, min(0.05, self.due_in((self.k + 1) * self.period_ns * 1e-9)))
+            return max(0.0, min(0.05, self.due_in(wire.to_s((self.k + 1) * self.period_ns))))
         return 0.05
 
     def close(self) -> None:

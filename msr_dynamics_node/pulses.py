@@ -89,8 +89,7 @@ class PulseTrain:
                 f"start_s, on_s, rise_s must share a shape (K, {N_THRUSTERS}), got "
                 f"{self.start_s.shape}, {self.on_s.shape}, {self.rise_s.shape}"
             )
-        self._rise_safe = np.where(self.rise_s > 0, self.rise_s, 1.0)
-        self._half_inv_rise = 0.5 / self._rise_safe
+        self._half_inv_rise = 0.5 / np.where(self.rise_s > 0, self.rise_s, 1.0)  # any finite value where r = 0
         self._edges = np.stack((self.start_s, self.start_s + self.on_s))  # (2, K, 8): ramp-up and ramp-down starts
 
     @classmethod
@@ -108,14 +107,6 @@ class PulseTrain:
         if self.start_s.shape[0] == 0:
             return np.zeros(0)
         return (self.start_s + self.on_s + self.rise_s).max(axis=1)
-
-    def open_fraction(self, t_s: Array | float) -> Array:
-        """Instantaneous open fraction (..., 8) at times ``t_s`` (...), summed over the commands."""
-        x = np.asarray(t_s, dtype=float)[..., None, None] - self.start_s
-        with np.errstate(invalid="ignore"):
-            ramp = (np.clip(x, 0.0, self.rise_s) - np.clip(x - self.on_s, 0.0, self.rise_s)) / self._rise_safe
-        step = ((x >= 0.0) & (x < self.on_s)).astype(float)
-        return np.where(self.rise_s > 0, ramp, step).sum(axis=-2)
 
     def open_time(self, t_s: Array | float) -> Array:
         """Cumulative open time ``∫_{-∞}^{t} p`` (..., 8), s, at times ``t_s`` (...), summed over commands."""

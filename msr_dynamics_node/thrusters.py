@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linprog
 
-from msr_common.scenario import N_THRUSTERS, Fault, FaultType, Scenario, Thrusters
+from msr_common.scenario import N_THRUSTERS, Fault, FaultType, Thrusters
 from msr_common.thruster_layout import wrench_matrix
 
 Array = NDArray[np.float64]
@@ -55,9 +55,9 @@ class ThrusterGeometry:
         object.__setattr__(self, "directions_body", d)
 
     @classmethod
-    def from_scenario(cls, thrusters: Thrusters | Scenario) -> ThrusterGeometry:
-        """Geometry of ``scenario.thrusters`` (a Scenario or its Thrusters section)."""
-        t = thrusters.thrusters if isinstance(thrusters, Scenario) else thrusters
+    def of(cls, thrusters: Thrusters) -> ThrusterGeometry:
+        """Geometry of a scenario's ``thrusters`` section."""
+        t = thrusters
         return cls(np.array(t.positions_body_m, dtype=float), np.array(t.directions_body, dtype=float), t.thrust_n)
 
     def force_torque_matrix(self) -> Array:
@@ -160,7 +160,7 @@ class ThrusterFault:
             raise ValueError(f"value={self.value} must be in [0, 1]")
 
     @classmethod
-    def from_scenario(cls, fault: Fault) -> ThrusterFault:
+    def of(cls, fault: Fault) -> ThrusterFault:
         """Fault of a scenario's ``fault`` section."""
         return cls(fault.thruster, fault.type, fault.onset_s, fault.end_s, fault.value)
 

@@ -19,8 +19,8 @@ Carrying the chaser as its inertial offset from the target (rather than its abso
 position, whose float64 resolution is ~5e-10 m at 3.9e6 m) keeps the relative motion at
 ~1e-15 m resolution; its derivative is ``a(r_t + Δr) - a(r_t) + F/m``, all terms exact.
 
-Each control period ``[t_k, t_k + Ts)`` is integrated in ``scenario.substeps`` classical RK4
-steps of ``scenario.time.integration_step_s``. Over each step the thrust is held at the exact
+Each control period ``[t_k, t_k + Ts)`` is integrated in ``substeps`` classical RK4 steps of
+``Ts / substeps`` (the scenario's ``time.integration_step_s``). Over each step the thrust is held at the exact
 mean of the pulse profile over that step (:mod:`msr_dynamics_node.pulses`), in body axes,
 so the impulse (and the angular impulse in body axes) per step is exact. The quaternion is
 renormalised after every step. The derivative is a scalar transcription of
@@ -42,42 +42,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msr_common import rotations
-from msr_common.samples import CommandSample, Truth
-from msr_common.scenario import N_THRUSTERS, Scenario
+from msr_common.samples import CommandSample, FaultSample, Truth
+from msr_common.scenario import N_THRUSTERS, InitialState, Orbit, Scenario
 from msr_dynamics_node import frames
-from msr_dynamics_node.environment import MARS_ROTATION_RATE_RADPS, BallisticCoefficients
+from msr_dynamics_node.environment import BallisticCoefficients, MarsEnvironment
 from msr_dynamics_node.pulses import PulseTrain, command_pulses
 from msr_dynamics_node.thrusters import ThrusterFault, ThrusterGeometry
 
 Array = NDArray[np.float64]
 
 STATE_SIZE = 19
-
-
-@dataclass(frozen=True)
-class FaultTruth:
-    """The scenario's thruster fault as seen at one time.
-
-    Attributes
-    ----------
-    thruster : int
-        1..8.
-    type : str
-        ``"stuck_open"``, ``"stuck_closed"``, ``"stuck_at"`` or ``"loss_of_efficiency"``.
-    value : float or None
-        ``c`` or ``ψ`` of eq. (30); None for stuck open/closed.
-    onset_s, end_s : float
-        Window ``[onset_s, end_s)``, sim s.
-    active : bool
-        Whether the fault acts at the time asked.
-    """
-
-    thruster: int
-    type: str
-    value: float | None
-    onset_s: float
-    end_s: float
-    active: bool
 
 
 @dataclass(frozen=True)
@@ -105,30 +79,34 @@ class InertialState:
 
 
 def make_derivative(
-    scenario: Scenario, gravity_gradient: bool = True, rotation_rate_radps: float = MARS_ROTATION_RATE_RADPS
+    environment: MarsEnvironment,
+    target: BallisticCoefficients,
+    chaser: BallisticCoefficients,
+    inertia_kgm2: Sequence[float] | Array,
+    *,
+    gravity_gradient: bool = True,
 ) -> Callable[..., tuple[float, ...]]:
     """Scalar state derivative of the world, ``f(s, ax, ay, az, tx, ty, tz) -> tuple`` of 19 floats.
 
     ``s`` is the 19-float state (see the module docstring); ``(ax, ay, az)`` is the thrust
     acceleration (N/kg) and ``(tx, ty, tz)`` the thruster torque (N m), both body frame.
+    ``inertia_kgm2`` (3,) are the chaser's principal moments, kg m².
     """
-    m = scenario.mars
+    m = environment
     gm = m.gm_m3ps2
-    R = m.equatorial_radius_m
+    R = m.radius_m
     R2 = R * R
-    use_j2 = scenario.perturbations.j2 and m.j2 != 0.0
+    use_j2 = m.j2 != 0.0
     kj2 = -1.5 * m.j2 * gm * R2
-    atm = m.atmosphere
-    use_drag = scenario.perturbations.drag and atm.reference_density_kgpm3 > 0.0
-    rho_ref, h_ref, inv_H = atm.reference_density_kgpm3, atm.reference_altitude_m, 1.0 / atm.scale_height_m
-    wm = rotation_rate_radps
-    use_srp = scenario.perturbations.srp and m.solar_pressure_npm2 > 0.0
-    sx, sy, sz = (float(c) for c in m.sun_direction_inertial)
-    tgt = BallisticCoefficients.of(scenario.target)
-    chs = BallisticCoefficients.of(scenario.chaser)
+    use_drag = m.reference_density_kgpm3 > 0.0
+    rho_ref, h_ref, inv_H = m.reference_density_kgpm3, m.reference_altitude_m, 1.0 / m.scale_height_m
+    wm = m.rotation_rate_radps
+    use_srp = m.solar_pressure_npm2 > 0.0
+    sx, sy, sz = (float(c) for c in m.sun_direction)
+    tgt, chs = target, chaser
     hd_t, hd_c = -0.5 * rho_ref * tgt.drag_m2pkg, -0.5 * rho_ref * chs.drag_m2pkg
     ps_t, ps_c = m.solar_pressure_npm2 * tgt.srp_m2pkg, m.solar_pressure_npm2 * chs.srp_m2pkg
-    Ix, Iy, Iz = (float(c) for c in scenario.chaser.inertia_kgm2)
+    Ix, Iy, Iz = (float(c) for c in inertia_kgm2)
     cx, cy, cz = (Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz
     iIx, iIy, iIz = 1.0 / Ix, 1.0 / Iy, 1.0 / Iz
     gg3 = 3.0 * gm if gravity_gradient else 0.0
@@ -216,16 +194,39 @@ def rk4_step(deriv: Callable[..., tuple[float, ...]], s: Sequence[float], h: flo
     return tuple(out)
 
 
+def initial_state(orbit: Orbit, gm_m3ps2: float, radius_m: float, initial: InitialState) -> Array:
+    """Stacked state (19,) at t = 0 (see the module docstring) of the scenario's orbit and chaser start.
+
+    Parameters
+    ----------
+    orbit : the target's circular orbit (altitude above ``radius_m``).
+    gm_m3ps2 : GM, m³/s².
+    radius_m : equatorial radius, m.
+    initial : the chaser's state relative to the target (LVLH position and velocity, attitude error,
+        body rate relative to LVLH).
+    """
+    r_t, v_t = frames.circular_orbit_state(orbit, gm_m3ps2, radius_m)
+    dr, dv = frames.lvlh_to_offset(r_t, v_t, np.array(initial.position_lvlh_m), np.array(initial.velocity_lvlh_mps))
+    q_i_l = frames.q_inertial_lvlh(r_t, v_t)
+    q_l_b = rotations.from_rotation_vector(np.radians(initial.attitude_error_deg))
+    q_i_b = rotations.multiply(q_i_l, q_l_b)
+    w_lvlh = frames.lvlh_angular_velocity(r_t, v_t)
+    w_body = np.array(initial.rate_body_radps, dtype=float) + rotations.dcm(q_l_b).T @ w_lvlh
+    return np.concatenate((r_t, v_t, dr, dv, q_i_b, w_body))
+
+
 class World:
     """Target and chaser dynamics, advanced one control period at a time.
 
     Parameters
     ----------
-    scenario : msr_common.scenario.Scenario
-        Orbit, bodies, thrusters, perturbation switches, fault, and the time steps
-        (``time.control_period_s`` Ts and ``time.integration_step_s``).
-    gravity_gradient : bool
-        Whether the gravity-gradient torque acts on the chaser.
+    state : (19,) stacked state at t = 0 (see the module docstring and :func:`initial_state`).
+    derivative : the state derivative of :func:`make_derivative`.
+    geometry : the chaser's thrusters.
+    mass_kg : chaser mass, kg.
+    period_s : control period Ts, s.
+    substeps : RK4 steps per control period.
+    fault : the thruster fault, or None.
 
     Notes
     -----
@@ -235,37 +236,54 @@ class World:
     times come with the commands).
     """
 
-    def __init__(self, scenario: Scenario, *, gravity_gradient: bool = True) -> None:
-        self.scenario = scenario
-        self.period_s = scenario.time.control_period_s
-        self.substeps = scenario.substeps
+    def __init__(
+        self,
+        state: Array,
+        derivative: Callable[..., tuple[float, ...]],
+        geometry: ThrusterGeometry,
+        mass_kg: float,
+        period_s: float,
+        substeps: int,
+        fault: ThrusterFault | None = None,
+    ) -> None:
+        self.period_s = period_s
+        self.substeps = substeps
         self.step_s = self.period_s / self.substeps
-        self.geometry = ThrusterGeometry.from_scenario(scenario)
+        self.geometry = geometry
         self._ft_per_fraction = self.geometry.force_torque_matrix()  # (6, 8)
         load = self._ft_per_fraction.copy()
-        load[:3] /= scenario.chaser.mass_kg
+        load[:3] /= mass_kg
         self._load_per_fraction_T = np.ascontiguousarray(load.T)  # (8, 6): accel N/kg, torque N m
-        self.fault = ThrusterFault.from_scenario(scenario.fault) if scenario.fault is not None else None
-        self._deriv = make_derivative(scenario, gravity_gradient=gravity_gradient)
+        self.fault = fault
+        self._deriv = derivative
         self._step_index = 0
         self._pending: list[tuple[float, Array, Array, Array]] = []  # (end_s, start, on, rise)
         self._applied_for: int | None = None
         self._delivered = np.zeros(N_THRUSTERS)
         self._sub = np.arange(self.substeps + 1) * self.step_s
-        self._state = self._initial_state()
+        self._state = tuple(float(c) for c in state)
 
-    # ------------------------------------------------------------------ set-up
-    def _initial_state(self) -> tuple:
-        s = self.scenario
-        r_t, v_t = frames.circular_orbit_state(s.orbit, s.mars.gm_m3ps2, s.mars.equatorial_radius_m)
-        ini = s.chaser.initial
-        dr, dv = frames.lvlh_to_offset(r_t, v_t, np.array(ini.position_lvlh_m), np.array(ini.velocity_lvlh_mps))
-        q_i_l = frames.q_inertial_lvlh(r_t, v_t)
-        q_l_b = rotations.from_rotation_vector(np.radians(ini.attitude_error_deg))
-        q_i_b = rotations.multiply(q_i_l, q_l_b)
-        w_lvlh = frames.lvlh_angular_velocity(r_t, v_t)
-        w_body = np.array(ini.rate_body_radps, dtype=float) + rotations.dcm(q_l_b).T @ w_lvlh
-        return tuple(float(c) for c in np.concatenate((r_t, v_t, dr, dv, q_i_b, w_body)))
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, *, gravity_gradient: bool = True) -> World:
+        """The world of ``scenario``; ``gravity_gradient`` says whether that torque acts on the chaser."""
+        s = scenario
+        environment = MarsEnvironment.of(s.mars, s.perturbations)
+        derivative = make_derivative(
+            environment,
+            BallisticCoefficients.of(s.target),
+            BallisticCoefficients.of(s.chaser),
+            s.chaser.inertia_kgm2,
+            gravity_gradient=gravity_gradient,
+        )
+        return cls(
+            initial_state(s.orbit, s.mars.gm_m3ps2, s.mars.equatorial_radius_m, s.chaser.initial),
+            derivative,
+            ThrusterGeometry.of(s.thrusters),
+            s.chaser.mass_kg,
+            s.time.control_period_s,
+            s.substeps,
+            ThrusterFault.of(s.fault) if s.fault is not None else None,
+        )
 
     # ------------------------------------------------------------------ time
     @property
@@ -282,11 +300,6 @@ class World:
     def delivered_fractions(self) -> Array:
         """(8,) mean delivered open fraction of each thruster over the last advanced period (faults included)."""
         return self._delivered.copy()
-
-    @property
-    def state_vector(self) -> Array:
-        """(19,) stacked state at ``t_k`` (see the module docstring), a copy."""
-        return np.array(self._state)
 
     # ------------------------------------------------------------------ outputs
     def inertial_state(self) -> InertialState:
@@ -337,12 +350,12 @@ class World:
             target_velocity_inertial_mps=np.array((vx, vy, vz)),
         )
 
-    def fault_truth(self) -> FaultTruth | None:
+    def fault_truth(self) -> FaultSample | None:
         """The scenario's fault at ``t_k`` (None for a fault-free scenario)."""
         f = self.fault
         if f is None:
             return None
-        return FaultTruth(
+        return FaultSample(
             thruster=f.thruster,
             type=f.type.value,
             value=f.value,
@@ -376,7 +389,7 @@ class World:
         self._applied_for = self._step_index
 
     def advance(self) -> None:
-        """Integrate one control period, ``t_k -> t_{k+1}`` (``scenario.substeps`` RK4 steps).
+        """Integrate one control period, ``t_k -> t_{k+1}`` (``substeps`` RK4 steps).
 
         Raises
         ------

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from msr_common.scenario import load_scenario
-from msr_fdi_node.fdi import Fdi
+from msr_fdi_node.fdi import fdi_from_scenario
 from msr_fdi_node.synthetic import simulate_linear
 
 
@@ -23,7 +23,7 @@ def main(argv: list[str] | None = None) -> None:
     sc = load_scenario(path)
     for isolation in ("correlation", "direction"):
         scn = sc.model_copy(update={"fdi": sc.fdi.model_copy(update={"isolation": isolation})})
-        fdi = Fdi(scn, threshold_m=0.02)
+        fdi = fdi_from_scenario(scn, threshold_m=0.02)
         d = fdi.design
         run = simulate_linear(
             d.A_model[:6, :6], d.mass_kg, d.thruster_matrix, n, fault_thruster=3, fault_onset_s=n * 0.05

@@ -1,7 +1,8 @@
-"""Decision test (32) and a reproducible choice of its threshold J_T from fault-free runs."""
+"""Decision test (32), armed after the start-up transient and latched, and a reproducible choice of J_T."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,9 +11,48 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 
 
-def fault_declared(residual: Array, threshold: float) -> bool:
-    """Decision (32): True when ‖r(k)‖₂ ≥ J_T."""
-    return bool(np.linalg.norm(residual) >= threshold)
+class Decision:
+    """Decision (32), ‖r(k)‖₂ ≥ J_T, tested only once armed and latched at the first declaration.
+
+    The test is armed ``arming_s`` after :meth:`start` (the generator's initialisation), so the
+    observer's start-up transient (initial velocity error) cannot declare a fault.
+
+    Parameters
+    ----------
+    threshold_m : float
+        J_T, m; finite and > 0.
+    arming_s : float
+        Time from :meth:`start` to arming, s.
+    """
+
+    def __init__(self, threshold_m: float, arming_s: float) -> None:
+        self.threshold = float(threshold_m)
+        if not (math.isfinite(self.threshold) and self.threshold > 0):
+            raise ValueError(f"Decision: threshold_m must be finite and > 0, got {self.threshold}")
+        self.arming_s = float(arming_s)
+        self.reset()
+
+    def reset(self) -> None:
+        """Not started, nothing declared."""
+        self.t_start = math.nan
+        self.detected = False
+        self.detection_time_s = math.nan
+
+    def start(self, t_s: float) -> None:
+        """(Re-)start the arming delay at ``t_s`` (the generator was (re-)initialised); a declaration stays."""
+        self.t_start = t_s
+
+    def armed(self, t_s: float) -> bool:
+        """The test is active at ``t_s`` (finite, at least ``arming_s`` after the start)."""
+        return math.isfinite(t_s) and t_s - self.t_start >= self.arming_s - 1e-9
+
+    def update(self, t_s: float, norm: float) -> bool:
+        """Test ‖r(k)‖₂ = ``norm`` (m) at ``t_s``; True only at the sample that declares."""
+        if self.detected or not self.armed(t_s) or not norm >= self.threshold:
+            return False
+        self.detected = True
+        self.detection_time_s = t_s
+        return True
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ measures what each achieves instead of claiming decoupling.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,7 +28,6 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 from scipy.signal import cont2discrete
 
-from msr_common.cw import mean_motion_radps
 from msr_common.scenario import Scenario
 from msr_fdi_node.eigenstructure import (
     EigenstructureResult,
@@ -36,7 +36,7 @@ from msr_fdi_node.eigenstructure import (
     residual_weighting,
 )
 from msr_fdi_node.frequency import band_min_sigma, hinf_norm, sigma_batch
-from msr_fdi_node.model import cw_model, pade_augmentation, thruster_matrix
+from msr_fdi_node.model import AugmentedModel, cw_model, pade_augmentation, thruster_matrix
 
 Array = NDArray[np.float64]
 
@@ -58,6 +58,66 @@ IMPROVED_CRITERION = (
     f"in {list(IMPROVED_INTERVAL)} rad/s, subject to ||G_ry||_inf (LIDAR noise to residual) <= the paper "
     "design's and cond(P) <= 1e10; Nelder-Mead on log(-g) from the paper's eigenvalues"
 )
+
+
+DESIGN_KINDS = ("paper", "improved", "plain")
+
+
+@dataclass(frozen=True)
+class DesignInputs:
+    """Exactly what a design reads: a hashable value, the key of :func:`cached_design`.
+
+    Attributes
+    ----------
+    kind : {"paper", "improved", "plain"}
+        The design procedure (module doc).
+    eigenvalues : tuple of 9 floats
+        Observer eigenvalues, rad/s (the plain design takes the first six; the improved one starts from them).
+    ts_s : float
+        Control period Ts, s (the Tustin sampling period).
+    mass_kg : float
+        Chaser mass m, kg.
+    thrust_n : float
+        Thrust of one fully open thruster, N.
+    directions_body : tuple of n_thr (x, y, z) tuples
+        Unit force direction of each thruster, chaser body frame.
+    delay_nominal_s : float
+        τ0 of eq. (7), s.
+    delay_variation_bound_s : float
+        δ̄ of eq. (7), s (the report's true-delay mismatch gains at τ0 - δ̄, τ0, τ0 + δ̄).
+    mean_motion_radps : float
+        Mean motion n of the target orbit, rad/s (eq. 26).
+    """
+
+    kind: str
+    eigenvalues: tuple[float, ...]
+    ts_s: float
+    mass_kg: float
+    thrust_n: float
+    directions_body: tuple[tuple[float, ...], ...]
+    delay_nominal_s: float
+    delay_variation_bound_s: float
+    mean_motion_radps: float
+
+    def __post_init__(self) -> None:
+        if self.kind not in DESIGN_KINDS:
+            raise ValueError(f"DesignInputs: kind must be one of {DESIGN_KINDS}, got {self.kind!r}")
+
+
+def design_inputs(scenario: Scenario, kind: str | None = None) -> DesignInputs:
+    """What the design of ``scenario`` reads; ``kind`` overrides ``scenario.fdi.design``."""
+    th = scenario.thrusters
+    return DesignInputs(
+        kind=scenario.fdi.design if kind is None else kind,
+        eigenvalues=tuple(float(v) for v in scenario.fdi.eigenvalues),
+        ts_s=float(scenario.time.control_period_s),
+        mass_kg=float(scenario.chaser.mass_kg),
+        thrust_n=float(th.thrust_n),
+        directions_body=tuple(tuple(float(c) for c in d) for d in th.directions_body),
+        delay_nominal_s=float(th.delay.nominal_s),
+        delay_variation_bound_s=float(th.delay.variation_bound_s),
+        mean_motion_radps=scenario.mean_motion_radps,
+    )
 
 
 @dataclass(frozen=True)
@@ -200,6 +260,8 @@ def _residual_generator(A0: Array, B: Array, C: Array, L: Array, W: Array) -> tu
 
 
 def _tustin(sys: tuple[Array, Array, Array, Array], ts: float) -> tuple[Array, Array, Array, Array]:
+    """(A, B, C, D) of the Tustin (bilinear) discretisation at ``ts`` s, without prewarping; the same as
+    ``control.c2d(sys, ts, 'tustin')`` (tested), without python-control's import at every FDI node start."""
     Ad, Bd, Cd, Dd, _ = cont2discrete(sys, ts, method="bilinear")
     return Ad, Bd, Cd, Dd
 
@@ -221,7 +283,7 @@ def _delay_mismatch(
 def _build(
     kind: str,
     criterion: str,
-    scenario: Scenario,
+    inputs: DesignInputs,
     A0: Array,
     B: Array,
     C: Array,
@@ -231,7 +293,7 @@ def _build(
     eigenvalues: Array,
     W: Array,
 ) -> Design:
-    ts = scenario.time.control_period_s
+    ts = inputs.ts_s
     es = assign_left_eigenstructure(A0, C, eigenvalues, W @ C)
     cont = _residual_generator(A0, B, C, es.L, W)
     disc = _tustin(cont, ts)
@@ -262,13 +324,13 @@ def _build(
         grd_hinf = grd_hinf_d = None
         grd_dc = grd_nyq = grd_nyq_d = ratio = ratio_band = c_ed = None
     noise = hinf_norm(Ac, es.L, -H, W)
-    dly = scenario.thrusters.delay
-    taus = [dly.nominal_s - dly.variation_bound_s, dly.nominal_s, dly.nominal_s + dly.variation_bound_s]
+    tau_nom, tau_var = inputs.delay_nominal_s, inputs.delay_variation_bound_s
+    taus = [tau_nom - tau_var, tau_nom, tau_nom + tau_var]
     report = DesignReport(
         kind=kind,
         criterion=criterion,
         ts_s=ts,
-        tau0_s=dly.nominal_s,
+        tau0_s=tau_nom,
         assigned=es.assigned,
         achieved=es.achieved,
         discrete_expected=expected,
@@ -296,9 +358,9 @@ def _build(
     return Design(
         kind=kind,
         ts_s=ts,
-        mass_kg=scenario.chaser.mass_kg,
-        mean_motion_radps=mean_motion_radps(scenario),
-        thruster_matrix=thruster_matrix(scenario.thrusters.thrust_n, np.array(scenario.thrusters.directions_body)),
+        mass_kg=inputs.mass_kg,
+        mean_motion_radps=inputs.mean_motion_radps,
+        thruster_matrix=thruster_matrix(inputs.thrust_n, np.array(inputs.directions_body)),
         A_obs=Ac,
         B_u=B,
         C_model=C,
@@ -314,20 +376,20 @@ def _build(
     )
 
 
-def _augmented(scenario: Scenario):
-    A, B, C = cw_model(mean_motion_radps(scenario), scenario.chaser.mass_kg)
-    return A, B, C, pade_augmentation(A, B, C, scenario.thrusters.delay.nominal_s)
+def _augmented(inputs: DesignInputs) -> AugmentedModel:
+    A, B, C = cw_model(inputs.mean_motion_radps, inputs.mass_kg)
+    return pade_augmentation(A, B, C, inputs.delay_nominal_s)
 
 
-def paper_design(scenario: Scenario, eigenvalues: Array | None = None) -> Design:
-    """The paper's design, section 2.3 and 3.2.1, with the scenario's (or the given) 9 eigenvalues."""
-    _, _, _, am = _augmented(scenario)
-    lam = np.asarray(scenario.fdi.eigenvalues if eigenvalues is None else eigenvalues, dtype=float)
+def paper_design(inputs: DesignInputs, eigenvalues: Array | None = None) -> Design:
+    """The paper's design, section 2.3 and 3.2.1, with the inputs' (or the given) 9 eigenvalues."""
+    am = _augmented(inputs)
+    lam = np.asarray(inputs.eigenvalues if eigenvalues is None else eigenvalues, dtype=float)
     W = residual_weighting(am.C, am.Ed)  # eq. (21), W1 = I3
     return _build(
         "paper",
         "scenario eigenvalues, wanted left eigenvectors = rows of H = W C (eqs. 21-25)",
-        scenario,
+        inputs,
         am.A0,
         am.B,
         am.C,
@@ -339,14 +401,14 @@ def paper_design(scenario: Scenario, eigenvalues: Array | None = None) -> Design
     )
 
 
-def plain_design(scenario: Scenario) -> Design:
+def plain_design(inputs: DesignInputs) -> Design:
     """Observer on the 6-state model (29) without Padé augmentation, first six scenario eigenvalues."""
-    A, B, C = cw_model(mean_motion_radps(scenario), scenario.chaser.mass_kg)
-    lam = np.asarray(scenario.fdi.eigenvalues[:6], dtype=float)
+    A, B, C = cw_model(inputs.mean_motion_radps, inputs.mass_kg)
+    lam = np.asarray(inputs.eigenvalues[:6], dtype=float)
     return _build(
         "plain",
         "no Pade augmentation (6 states), first six scenario eigenvalues, same eigenstructure routine",
-        scenario,
+        inputs,
         A,
         B,
         C,
@@ -364,9 +426,9 @@ def group_eigenvalues(bases: Array) -> Array:
     return np.concatenate([g * (1.0 + GROUP_SPACING * np.arange(3)) for g in b])
 
 
-def improved_criterion(scenario: Scenario, eigenvalues: Array) -> tuple[float, float, float]:
+def improved_criterion(inputs: DesignInputs, eigenvalues: Array) -> tuple[float, float, float]:
     """(J, ‖G_ry‖∞, cond P) of the augmented design with the given eigenvalues (see IMPROVED_CRITERION)."""
-    _, _, _, am = _augmented(scenario)
+    am = _augmented(inputs)
     es = assign_left_eigenstructure(am.A0, am.C, eigenvalues, am.C)
     Ac = am.A0 - es.L @ am.C
     grd = hinf_norm(Ac, am.Ed, am.C, n_grid=300)[0]
@@ -375,7 +437,7 @@ def improved_criterion(scenario: Scenario, eigenvalues: Array) -> tuple[float, f
     return band / grd, noise, es.cond_p
 
 
-def optimise_eigenvalues(scenario: Scenario, max_evaluations: int = 400) -> tuple[Array, dict[str, float]]:
+def optimise_eigenvalues(inputs: DesignInputs, max_evaluations: int = 400) -> tuple[Array, dict[str, float]]:
     """Deterministic Nelder-Mead search of the improved design's eigenvalues (IMPROVED_CRITERION).
 
     Returns
@@ -385,15 +447,15 @@ def optimise_eigenvalues(scenario: Scenario, max_evaluations: int = 400) -> tupl
     info : dict
         ``J_paper``, ``J``, ``noise_paper``, ``noise``, ``evaluations``.
     """
-    lam0 = np.asarray(scenario.fdi.eigenvalues, dtype=float)
-    j_paper, noise_paper, _ = improved_criterion(scenario, lam0)
+    lam0 = np.asarray(inputs.eigenvalues, dtype=float)
+    j_paper, noise_paper, _ = improved_criterion(inputs, lam0)
     lo, hi = np.log(-IMPROVED_INTERVAL[1]), np.log(-IMPROVED_INTERVAL[0] / (1 + 2 * GROUP_SPACING))
 
     def cost(p: Array) -> float:
         if np.any(p < lo) or np.any(p > hi):
             return 1e3
         try:
-            j, noise, cond = improved_criterion(scenario, group_eigenvalues(-np.exp(p)))
+            j, noise, cond = improved_criterion(inputs, group_eigenvalues(-np.exp(p)))
         except (ValueError, np.linalg.LinAlgError):
             return 1e3
         penalty = 10.0 * max(0.0, noise / noise_paper - 1.0) + (1.0 if cond > 1e10 else 0.0)
@@ -404,30 +466,33 @@ def optimise_eigenvalues(scenario: Scenario, max_evaluations: int = 400) -> tupl
         cost, starts, method="Nelder-Mead", options={"maxfev": max_evaluations, "xatol": 1e-4, "fatol": 1e-7}
     )
     lam = group_eigenvalues(-np.exp(best.x))
-    j, noise, _ = improved_criterion(scenario, lam)
+    j, noise, _ = improved_criterion(inputs, lam)
     info = {"J_paper": j_paper, "J": j, "noise_paper": noise_paper, "noise": noise, "evaluations": float(best.nfev)}
     return lam, info
 
 
-def improved_design(scenario: Scenario) -> Design:
+def improved_design(inputs: DesignInputs) -> Design:
     """Remark 1: the paper's procedure with eigenvalues that maximise the fault-to-delay gap."""
-    lam, info = optimise_eigenvalues(scenario)
-    _, _, _, am = _augmented(scenario)
+    lam, info = optimise_eigenvalues(inputs)
+    am = _augmented(inputs)
     W = residual_weighting(am.C, am.Ed)
     crit = (
         IMPROVED_CRITERION
         + f"; achieved J = {info['J']:.4f} vs paper J = {info['J_paper']:.4f}, ||G_ry||inf = {info['noise']:.3f} "
         f"vs paper {info['noise_paper']:.3f} ({int(info['evaluations'])} evaluations)"
     )
-    return _build("improved", crit, scenario, am.A0, am.B, am.C, am.Ef, am.Ed, am.tau0_s, lam, W)
+    return _build("improved", crit, inputs, am.A0, am.B, am.C, am.Ef, am.Ed, am.tau0_s, lam, W)
 
 
-def design_from_scenario(scenario: Scenario) -> Design:
-    """The design named by ``scenario.fdi.design`` ('paper' or 'improved')."""
-    if scenario.fdi.design == "paper":
-        return paper_design(scenario)
-    if scenario.fdi.design == "improved":
-        return improved_design(scenario)
-    raise ValueError(
-        f"design_from_scenario: unknown fdi.design {scenario.fdi.design!r} (expected 'paper' or 'improved')"
-    )
+def make_design(inputs: DesignInputs) -> Design:
+    """The design named by ``inputs.kind``."""
+    return {"paper": paper_design, "improved": improved_design, "plain": plain_design}[inputs.kind](inputs)
+
+
+@functools.lru_cache(maxsize=16)
+def cached_design(inputs: DesignInputs) -> Design:
+    """:func:`make_design` memoised on its inputs (the improved design takes ~2 s).
+
+    Seeds, faults and noise levels of a campaign do not enter :class:`DesignInputs`, so they share one design.
+    """
+    return make_design(inputs)

@@ -13,7 +13,7 @@ import numpy as np
 
 from msr_common.cli_args import Parser, existing_file, override
 from msr_common.scenario import ScenarioError, load_scenario
-from msr_fdi_node.design import DesignReport, improved_design, paper_design, plain_design
+from msr_fdi_node.design import DesignReport, design_inputs, improved_design, paper_design, plain_design
 
 
 def _g(x: float | None, fmt: str = ".4g") -> str:
@@ -65,7 +65,12 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as err:
         print(f"msr-fdi-design: {err}", file=sys.stderr)
         return 2
-    designs = {"paper": paper_design(s), "improved": improved_design(s), "plain (no Padé)": plain_design(s)}
+    inputs = design_inputs(s)
+    designs = {
+        "paper": paper_design(inputs),
+        "improved": improved_design(inputs),
+        "plain (no Padé)": plain_design(inputs),
+    }
     if args.text:
         print("\n\n".join(d.report.text() for d in designs.values()))
     else:

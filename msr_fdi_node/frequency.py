@@ -4,6 +4,12 @@ python-control's ``hinfnorm``/``linfnorm`` need slycot, which the project does n
 the peak gain here is found on a dense logarithmic grid refined by a bounded scalar search
 around the best grid points, which is accurate to the search tolerance for the smooth,
 stable, low-order models of the FDI.
+
+The responses themselves equal python-control's ``StateSpace.__call__`` (tests/fdi/test_fdi_design.py,
+to 1e-12 of the peak; equal bit for bit on the continuous models), but are not computed by it: it
+solves point by point in Python, and the improved design, whose Nelder-Mead search evaluates some
+10^5 points, took 8.9 s instead of 2.3 s with it (same design to the last bit). The design samples
+its systems with ``control.c2d`` (design.py).
 """
 
 from __future__ import annotations

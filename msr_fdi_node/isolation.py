@@ -1,4 +1,4 @@
-"""Isolation of the faulty thruster: cross-correlation (33), combinations, confirmation (34), direction.
+"""Isolation of the faulty thruster: the rules (cross-correlation (33) with its combinations, direction) and (34).
 
 Sliding sums: every window quantity is a running sum over a ring buffer of the last N
 samples (add the new term, subtract the one leaving), O(1) per step. Floating-point drift
@@ -10,6 +10,7 @@ recomputation after 10 000 random steps.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -198,7 +199,73 @@ class ConfirmationWindow:
 
 
 @dataclass(frozen=True)
-class DirectionIsolator:
+class Isolation:
+    """What an isolation rule names at one sample.
+
+    Attributes
+    ----------
+    candidate : int
+        σ(k), the thruster 1..n_thr named before confirmation (34); 0 none.
+    sigma : tuple[int, int, int]
+        σ_j(k) of each residual (33); the direction rule repeats its candidate.
+    scores : (n_thr,) ndarray
+        Per thruster, what the rule ranked (see ``FdiSample.correlations``).
+    """
+
+    candidate: int
+    sigma: tuple[int, int, int]
+    scores: Array
+
+
+class IsolationRule(Protocol):
+    """A rule naming the faulty thruster from the isolation window, called at every sample after the declaration."""
+
+    def isolate(self, window: SlidingWindow, body_to_lvlh: Array) -> Isolation:
+        """The rule's choice from the window's sums and the current body -> LVLH rotation (3, 3)."""
+        ...
+
+
+class CorrelationRule:
+    """Isolation by cross-correlation (33): σ_j = the eligible thruster least correlated with r_j.
+
+    Parameters
+    ----------
+    combination : {"smallest", "single", "vote"}
+        How the three σ_j give σ(k): :func:`combine_smallest`, :func:`combine_single`, :func:`combine_vote`.
+    single_residual : int
+        The residual 1..3 of ``"single"``.
+    min_rate : float
+        Remark 3: thrusters whose windowed mean open rate is below it are left out.
+    """
+
+    def __init__(self, combination: str, single_residual: int = 1, min_rate: float = 0.0) -> None:
+        combinations = {"smallest": self._smallest, "single": self._single, "vote": self._vote}
+        if combination not in combinations:
+            raise ValueError(f"CorrelationRule: combination must be one of {sorted(combinations)}, got {combination!r}")
+        self._combine = combinations[combination]
+        self.single_residual = int(single_residual)
+        self.min_rate = float(min_rate)
+
+    def isolate(self, window: SlidingWindow, body_to_lvlh: Array) -> Isolation:
+        corr = window.correlations()
+        elig = eligible_thrusters(window.mean_rates(), self.min_rate)
+        sig = per_residual_sigma(corr, elig)
+        cand, scores = self._combine(corr, elig, sig)
+        return Isolation(cand, (int(sig[0]), int(sig[1]), int(sig[2])), scores)
+
+    @staticmethod
+    def _smallest(corr: Array, elig: Array, sig: Array) -> tuple[int, Array]:
+        return combine_smallest(corr, elig), combined_correlations(corr)
+
+    def _single(self, corr: Array, elig: Array, sig: Array) -> tuple[int, Array]:
+        return combine_single(sig, self.single_residual), corr[self.single_residual - 1].copy()
+
+    @staticmethod
+    def _vote(corr: Array, elig: Array, sig: Array) -> tuple[int, Array]:
+        return combine_vote(sig, corr), combined_correlations(corr)
+
+
+class DirectionRule:
     """Isolation by fault force direction (an alternative to (33)).
 
     The fault force in LVLH is estimated as f̂ = G_rf(0)⁺ r̄ (r̄ the windowed mean residual,
@@ -209,41 +276,48 @@ class DirectionIsolator:
     score wins, ties (opposite thrusters give opposite directions, so "i open" and "j closed"
     can coincide) go to the hypothesis with the larger expected force magnitude.
 
-    Attributes
+    Parameters
     ----------
     dc_gain_pinv : (3, 3) ndarray
         G_rf(0)⁺, N per m.
+    thruster_matrix : (3, n_thr) ndarray
+        M̄, body frame, N per unit open rate.
+    min_rate : float
+        Remark 3 threshold, also the least mean rate for a stuck-closed hypothesis.
     """
 
-    dc_gain_pinv: Array
+    def __init__(self, dc_gain_pinv: Array, thruster_matrix: Array, min_rate: float = 0.0) -> None:
+        self.dc_gain_pinv = np.asarray(dc_gain_pinv, dtype=float)
+        self.thruster_matrix = np.ascontiguousarray(thruster_matrix, dtype=float)
+        self.min_rate = float(min_rate)
 
-    def isolate(
-        self, mean_residual: Array, R: Array, M_bar: Array, mean_rates: Array, min_rate: float
-    ) -> tuple[int, Array]:
-        """(thruster 1..8 or 0, (n_thr,) signed best cosine of each thruster).
+    def isolate(self, window: SlidingWindow, body_to_lvlh: Array) -> Isolation:
+        idx, scores = self.scores(window.mean_residual(), body_to_lvlh, window.mean_rates())
+        return Isolation(idx, (idx, idx, idx), scores)
+
+    def scores(self, mean_residual: Array, body_to_lvlh: Array, mean_rates: Array) -> tuple[int, Array]:
+        """(thruster 1..n_thr or 0, (n_thr,) signed best cosine of each thruster).
 
         Parameters
         ----------
         mean_residual : (3,) windowed mean residual, m.
-        R : (3, 3) body to LVLH rotation.
-        M_bar : (3, n_thr) thruster matrix, body, N.
+        body_to_lvlh : (3, 3) body to LVLH rotation.
         mean_rates : (n_thr,) windowed mean open rates.
-        min_rate : Remark 3 threshold, also the least rate for a stuck-closed hypothesis.
         """
         f_hat = self.dc_gain_pinv @ mean_residual
         nf = float(np.linalg.norm(f_hat))
-        n_thr = M_bar.shape[1]
+        n_thr = self.thruster_matrix.shape[1]
         scores = np.zeros(n_thr)
         if not np.isfinite(nf) or nf == 0.0:
             return 0, scores
-        dirs = R @ M_bar
+        dirs = body_to_lvlh @ self.thruster_matrix
         norms = np.linalg.norm(dirs, axis=0)
         cos = (f_hat @ dirs) / (nf * norms)
         best, best_key = 0, (-np.inf, -np.inf)
         for i in range(n_thr):
             ub = float(mean_rates[i])
             s_open = cos[i] if ub < 1.0 else -np.inf
-            s_closed = -cos[i] if ub > max(min_rate, 0.0) else -np.inf
+            s_closed = -cos[i] if ub > max(self.min_rate, 0.0) else -np.inf
             if s_open >= s_closed:
                 key, scores[i] = (s_open, (1.0 - ub)), s_open
             else:

@@ -13,7 +13,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msr_common.cw import cw_input_matrix, cw_state_matrix
-from msr_common.rotations import dcm
 
 Array = NDArray[np.float64]
 
@@ -140,14 +139,3 @@ def thruster_matrix(thrust_n: float, directions_body: Array) -> Array:
     if d.ndim != 2 or d.shape[1] != 3:
         raise ValueError(f"thruster_matrix: directions_body must be (n_thr, 3), got {d.shape}")
     return float(thrust_n) * d.T
-
-
-def body_to_lvlh(q_target: Array, q_chaser: Array) -> Array:
-    """R(Q_tgt, Q_chs) of eq. (28), (3, 3): maps chaser-body vectors into the target LVLH frame.
-
-    ``q_chaser`` rotates body into inertial and ``q_target`` rotates LVLH into inertial (scalar
-    last), so R = dcm(q_target)ᵀ dcm(q_chaser). Non-unit quaternions are normalised.
-    """
-    qt = np.asarray(q_target, dtype=float)
-    qc = np.asarray(q_chaser, dtype=float)
-    return dcm(qt / np.linalg.norm(qt)).T @ dcm(qc / np.linalg.norm(qc))

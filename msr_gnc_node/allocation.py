@@ -27,7 +27,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from msr_common.scenario import Scenario
+from msr_common.scenario import Thrusters
 from msr_common.thruster_layout import wrench_matrix
 
 Array = NDArray[np.float64]
@@ -81,9 +81,9 @@ class ThrusterAllocator:
             self._setup_null_space(an)
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario, fuel_weight: float = 1.0) -> ThrusterAllocator:
-        """Allocator for ``scenario.thrusters``."""
-        t = scenario.thrusters
+    def of(cls, thrusters: Thrusters, fuel_weight: float = 1.0) -> ThrusterAllocator:
+        """Allocator for a scenario's ``thrusters`` section."""
+        t = thrusters
         return cls(t.thrust_n, t.positions_body_m, t.directions_body, fuel_weight=fuel_weight)
 
     # ------------------------------------------------------------------ attainable set

@@ -34,7 +34,7 @@ def _per_call_us(fn: Callable[[np.ndarray], object], args: list, repeat: int = 3
 def main() -> None:
     path = sys.argv[1] if len(sys.argv) > 1 else str(Path(__file__).resolve().parents[1] / "scenarios/fault_free.yaml")
     s = load_scenario(path)
-    al = ThrusterAllocator.from_scenario(s)
+    al = ThrusterAllocator.of(s.thrusters)
     rng = np.random.default_rng(0)
     small = [np.concatenate([rng.normal(0, 0.1, 3), rng.normal(0, 1.0, 3)]) for _ in range(5000)]
     inside = [al.wrench(rng.uniform(0, 1, 8) * (rng.uniform(size=8) < 0.6)) for _ in range(5000)]
@@ -42,7 +42,7 @@ def main() -> None:
     print(f"allocation, approach-size wrenches : {_per_call_us(al.allocate_wrench, small):7.1f} us/call")
     print(f"allocation, random feasible        : {_per_call_us(al.allocate_wrench, inside):7.1f} us/call")
     print(f"allocation, mostly infeasible      : {_per_call_us(al.allocate_wrench, outside):7.1f} us/call")
-    nav, gnc = NavModel(s, s.seed), Gnc(s, s.seed)
+    nav, gnc = NavModel.from_scenario(s), Gnc.from_scenario(s)
     samples = []
     for k in range(3000):
         t = k * s.time.control_period_s

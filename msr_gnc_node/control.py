@@ -24,12 +24,14 @@ of ``Z``) until the wrench fits. The direction of each vector is kept.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import NDArray
 
 from msr_common import rotations
 from msr_common.cw import cw_natural_acceleration, lvlh_rate_lvlh_radps
-from msr_common.scenario import Scenario
+from msr_common.scenario import Control
 
 from .allocation import ThrusterAllocator
 
@@ -46,18 +48,28 @@ class Controller:
 
     Parameters
     ----------
-    scenario : validated scenario (``control``, ``chaser.mass_kg``, ``chaser.inertia_kgm2``).
+    control : a scenario's ``control`` section (bandwidths and damping ratios of both loops).
+    mass_kg : chaser mass, kg.
+    inertia_kgm2 : (3,) principal moments of inertia, kg m².
     allocator : thruster allocator whose attainable set limits the wrench.
     n : target mean motion, rad/s.
     margin : fraction of the attainable set the controller may use, in (0, 1].
     """
 
-    def __init__(self, scenario: Scenario, allocator: ThrusterAllocator, n: float, margin: float = 0.95) -> None:
+    def __init__(
+        self,
+        control: Control,
+        mass_kg: float,
+        inertia_kgm2: Sequence[float] | Array,
+        allocator: ThrusterAllocator,
+        n: float,
+        margin: float = 0.95,
+    ) -> None:
         if not 0 < margin <= 1:
             raise ValueError(f"margin={margin} must be in (0, 1]")
-        c = scenario.control
-        self.mass_kg = float(scenario.chaser.mass_kg)
-        self.inertia = np.array(scenario.chaser.inertia_kgm2, dtype=float)
+        c = control
+        self.mass_kg = float(mass_kg)
+        self.inertia = np.array(inertia_kgm2, dtype=float)
         """(3,) principal moments of inertia, kg m²."""
         self.kp_t = c.translation_bandwidth_radps**2
         self.kd_t = 2.0 * c.translation_damping * c.translation_bandwidth_radps

@@ -39,15 +39,15 @@ def _double_integrator_noise(ts: float, q: float) -> Array:
 
 
 def _kalman_gain(phi: Array, c: Array, q: Array, r: Array) -> Array:
-    """Steady-state filter gain K (measurement update ``x += K (z - C x)`` of the prior)."""
+    """Steady-state filter gain K (n, p) (measurement update ``x += K (z - C x)`` of the prior).
+
+    ``phi`` (n, n), ``c`` (p, n), process noise ``q`` (n, n), measurement noise ``r`` (p, p). The prior
+    covariance P is the one ``control.dlqe`` computes (the same scipy solver; dlqe's gain is the predictor
+    form Φ K): tests/gnc/test_gnc_estimation.py checks both. python-control itself is not imported here:
+    it adds about 1.5 s to the GNC node's start-up (0.7 s to 2.3 s) for this one call.
+    """
     p = scipy.linalg.solve_discrete_are(phi.T, c.T, q, r)
     return p @ c.T @ np.linalg.inv(c @ p @ c.T + r)
-
-
-def relative_attitude(q_target: Array, q_chaser: Array) -> Array:
-    """``q_lvlh_body = conj(Q_tgt) ⊗ Q_chs`` (4,) from the two NAV quaternions (4,)."""
-    q = rotations.multiply(rotations.conjugate(q_target), q_chaser)
-    return q / np.linalg.norm(q)
 
 
 class _InputHistory:

@@ -22,13 +22,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msr_common import rotations
-from msr_common.cw import mean_motion_radps
 from msr_common.samples import CommandSample, NavSample
 from msr_common.scenario import Scenario
 
 from .allocation import ThrusterAllocator
 from .control import Controller
-from .estimation import AttitudeEstimator, TranslationEstimator, relative_attitude
+from .estimation import AttitudeEstimator, TranslationEstimator
 from .guidance import ApproachGuidance
 from .modulator import PulseModulator
 
@@ -59,47 +58,61 @@ class Gnc:
 
     Parameters
     ----------
-    scenario : validated scenario.
-    seed : run seed (usually ``scenario.seed``) for the modulator's random streams.
-    translation_estimator_bandwidth_radps, attitude_estimator_bandwidth_radps : estimator
-        bandwidths, rad/s; default 8× and 5× the control bandwidths.
-    fuel_weight : λ of :class:`~msr_gnc_node.allocation.ThrusterAllocator`.
+    guidance, controller, modulator : the chain's stages (the controller holds the allocator).
+    translation, attitude : the estimators, run at the modulator's period.
+    input_delay_steps : d, the nominal modulator delay in control periods (see the module notes).
     """
 
     def __init__(
         self,
-        scenario: Scenario,
-        seed: int,
-        *,
-        translation_estimator_bandwidth_radps: float | None = None,
-        attitude_estimator_bandwidth_radps: float | None = None,
-        fuel_weight: float = 1.0,
+        guidance: ApproachGuidance,
+        controller: Controller,
+        modulator: PulseModulator,
+        translation: TranslationEstimator,
+        attitude: AttitudeEstimator,
+        input_delay_steps: int,
     ) -> None:
-        self.scenario = scenario
-        self.ts = float(scenario.time.control_period_s)
-        self.n = mean_motion_radps(scenario)
-        self.mass_kg = float(scenario.chaser.mass_kg)
-        self.inertia = np.array(scenario.chaser.inertia_kgm2, dtype=float)
-        self.input_delay_steps = max(0, round(scenario.thrusters.delay.nominal_s / self.ts))
-        c = scenario.control
-        bw_t = translation_estimator_bandwidth_radps
-        if bw_t is None:
-            bw_t = TRANSLATION_ESTIMATOR_BANDWIDTH_FACTOR * c.translation_bandwidth_radps
-        bw_a = attitude_estimator_bandwidth_radps
-        if bw_a is None:
-            bw_a = ATTITUDE_ESTIMATOR_BANDWIDTH_FACTOR * c.attitude_bandwidth_radps
-        h_q = float(np.deg2rad(scenario.nav.quaternion_noise_deg))
-        # relative attitude = conj(Q_tgt) ⊗ Q_chs: two independent uniform errors per axis
-        angle_sigma = float(np.sqrt(2.0 * h_q**2 / 3.0))
-        self.guidance = ApproachGuidance.from_scenario(scenario)
-        self.allocator = ThrusterAllocator.from_scenario(scenario, fuel_weight=fuel_weight)
-        self.controller = Controller(scenario, self.allocator, self.n)
-        self.modulator = PulseModulator(scenario, seed)
-        self.translation = TranslationEstimator(self.n, self.ts, scenario.nav.lidar_noise_m, bw_t)
-        self.attitude = AttitudeEstimator(self.ts, angle_sigma, bw_a)
+        self.ts = modulator.ts
+        if not translation.ts == attitude.ts == self.ts:
+            raise ValueError(
+                f"estimator periods {translation.ts} s and {attitude.ts} s differ from the modulator's {self.ts} s"
+            )
+        self.guidance = guidance
+        self.controller = controller
+        self.allocator = controller.allocator
+        self.modulator = modulator
+        self.translation = translation
+        self.attitude = attitude
+        self.input_delay_steps = input_delay_steps
         self.estimate: GncEstimate | None = None
         """The estimate behind the last command (None until the first valid NAV sample)."""
         self._last_k: int | None = None
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, seed: int | None = None) -> Gnc:
+        """The GNC of ``scenario``; ``seed`` (default ``scenario.seed``) seeds the modulator's random streams.
+
+        Estimator bandwidths: 8× and 5× the control bandwidths; relative attitude noise from both
+        quaternions' uniform errors.
+        """
+        s = scenario
+        ts = float(s.time.control_period_s)
+        n = s.mean_motion_radps
+        c = s.control
+        bw_t = TRANSLATION_ESTIMATOR_BANDWIDTH_FACTOR * c.translation_bandwidth_radps
+        bw_a = ATTITUDE_ESTIMATOR_BANDWIDTH_FACTOR * c.attitude_bandwidth_radps
+        h_q = float(np.deg2rad(s.nav.quaternion_noise_deg))
+        # relative attitude = conj(Q_tgt) ⊗ Q_chs: two independent uniform errors per axis
+        angle_sigma = float(np.sqrt(2.0 * h_q**2 / 3.0))
+        allocator = ThrusterAllocator.of(s.thrusters)
+        return cls(
+            ApproachGuidance.of(s.guidance, np.array(s.chaser.initial.position_lvlh_m)),
+            Controller(c, s.chaser.mass_kg, s.chaser.inertia_kgm2, allocator, n),
+            PulseModulator(s.thrusters, ts, s.seed if seed is None else seed),
+            TranslationEstimator(n, ts, s.nav.lidar_noise_m, bw_t),
+            AttitudeEstimator(ts, angle_sigma, bw_a),
+            max(0, round(s.thrusters.delay.nominal_s / ts)),
+        )
 
     def _index(self, t_s: float, what: str) -> int:
         k = round(t_s / self.ts)
@@ -131,7 +144,7 @@ class Gnc:
         if km > k:
             raise ValueError(f"nav.measurement_t_s={nav.measurement_t_s} is after nav.t_s={nav.t_s}")
         z = -np.asarray(nav.lidar_position_m, dtype=float)
-        q_meas = relative_attitude(np.asarray(nav.q_target, float), np.asarray(nav.q_chaser, float))
+        q_meas = rotations.relative(np.asarray(nav.q_target, float), np.asarray(nav.q_chaser, float))
         if not self.translation.initialized:
             _, v0, _ = self.guidance.reference(nav.measurement_t_s)
             self.translation.initialize(km, z, v0)
@@ -148,7 +161,7 @@ class Gnc:
         cmd = self.modulator.command(nav.t_s, u, force, torque)
         delivered = self.allocator.wrench(cmd.on_times_s / self.ts)
         j = k + self.input_delay_steps
-        self.translation.record_input(j, rotations.dcm(q) @ delivered[:3] / self.mass_kg)
-        self.attitude.record_input(j, delivered[3:] / self.inertia)
+        self.translation.record_input(j, rotations.dcm(q) @ delivered[:3] / self.controller.mass_kg)
+        self.attitude.record_input(j, delivered[3:] / self.controller.inertia)
         self.estimate = GncEstimate(nav.t_s, p, v, q, w, ref[0], ref[1])
         return cmd

@@ -8,24 +8,24 @@ from __future__ import annotations
 
 from geometry_msgs.msg import WrenchStamped
 
-from msr_common import topics
+from msr_common import topics, wire
 from msr_gnc_node.gnc import Gnc
 from msr_interfaces.msg import NavSolution, ThrusterCommand
 from msr_ros import qos
-from msr_ros.convert import command_to_msgs, nav_from_msg
+from msr_ros.convert import command_to_msgs
 from msr_ros.runtime import MsrNode, main_for
 
 
 class GncNode(MsrNode):
     def __init__(self) -> None:
         super().__init__(topics.GNC)
-        self.gnc = Gnc(self.scenario, self.scenario.seed)
+        self.gnc = Gnc.from_scenario(self.scenario)
         self.pub_cmd = self.publisher(ThrusterCommand, topics.THRUSTER_COMMAND)
         self.pub_wrench = self.publisher(WrenchStamped, topics.WRENCH_COMMAND)
         self.create_subscription(NavSolution, topics.NAV_SOLUTION, self._on_nav, qos.DATA)
 
     def _on_nav(self, msg: NavSolution) -> None:
-        cmd, wrench = command_to_msgs(self.gnc.step(nav_from_msg(msg)))
+        cmd, wrench = command_to_msgs(self.gnc.step(wire.nav_sample(msg)))
         self.pub_cmd.publish(cmd)
         self.pub_wrench.publish(wrench)
 

@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from msr_common.scenario import Scenario
+from msr_common.scenario import Guidance
 
 Array = NDArray[np.float64]
 
@@ -76,11 +76,11 @@ class ApproachGuidance:
         """Sim time at which the reference reaches the capture point, s."""
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario) -> ApproachGuidance:
-        """Profile from the chaser's initial position to ``scenario.guidance`` capture point, from t = 0."""
-        g = scenario.guidance
+    def of(cls, guidance: Guidance, start_position_lvlh_m: Array) -> ApproachGuidance:
+        """Profile of a scenario's ``guidance`` section from ``start_position_lvlh_m`` (3,) m, LVLH, at t = 0."""
+        g = guidance
         return cls(
-            np.array(scenario.chaser.initial.position_lvlh_m),
+            np.asarray(start_position_lvlh_m, dtype=float),
             np.array(g.capture_position_lvlh_m),
             g.closing_speed_far_mps,
             g.closing_speed_near_mps,

@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from msr_common.random_streams import stream
 from msr_common.samples import CommandSample
-from msr_common.scenario import Scenario
+from msr_common.scenario import Thrusters
 
 Array = NDArray[np.float64]
 
@@ -90,13 +90,14 @@ class PulseModulator:
 
     Parameters
     ----------
-    scenario : validated scenario (``thrusters`` and ``time.control_period_s``).
+    thrusters : a scenario's ``thrusters`` section (minimum on-time, rise times, delay of eq. 7).
+    period_s : control period Ts, s.
     seed : run seed for the random streams.
     """
 
-    def __init__(self, scenario: Scenario, seed: int) -> None:
-        th = scenario.thrusters
-        self.ts = float(scenario.time.control_period_s)
+    def __init__(self, thrusters: Thrusters, period_s: float, seed: int) -> None:
+        th = thrusters
+        self.ts = float(period_s)
         self.n_thrusters = len(th.directions_body)
         self.min_on_time_s = min(float(th.min_on_time_s), self.ts)
         self.rise_time_s = float(th.rise_time_s)
@@ -110,11 +111,6 @@ class PulseModulator:
         )
         self._rng_rise = stream(seed, "gnc.modulator.rise_time")
         self._carry = np.zeros(self.n_thrusters)
-
-    @property
-    def carry_s(self) -> Array:
-        """(k,) on-time owed (positive) or advanced (negative) per thruster, s."""
-        return self._carry.copy()
 
     def on_times(self, open_rates: Array) -> Array:
         """Quantised on-times (k,) s for open rates (k,) in [0, 1]; updates the carried error."""

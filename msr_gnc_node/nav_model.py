@@ -1,8 +1,8 @@
 """Navigation model: LIDAR relative position and attitude estimates with noise and latency.
 
 Each call of :meth:`NavModel.sample` receives the truth at ``t_k`` and returns the NAV
-solution published at ``t_k``, made of the measurements taken at ``t_k - L·Ts`` (``L`` =
-``scenario.nav_latency_steps``): a FIFO holds the last ``L`` truths. For the first ``L``
+solution published at ``t_k``, made of the measurements taken at ``t_k - L·Ts`` (``L`` the
+latency in periods, ``scenario.nav_latency_steps``): a FIFO holds the last ``L`` truths. For the first ``L``
 steps there is no measurement yet and the sample is ``valid=False`` with finite
 placeholder values (zero position, identity quaternions).
 
@@ -38,20 +38,37 @@ class NavModel:
 
     Parameters
     ----------
-    scenario : validated scenario (``nav`` section and ``time.control_period_s``).
-    seed : run seed for the random streams (usually ``scenario.seed``).
+    lidar_noise_m : half-width of the uniform LIDAR noise per axis, m.
+    quaternion_noise_deg : half-width of the uniform small-angle noise per axis of both quaternions, deg.
+    latency_steps : NAV latency L, control periods.
+    period_s : control period Ts, s.
+    seed : run seed for the random streams.
     """
 
-    def __init__(self, scenario: Scenario, seed: int) -> None:
-        self.latency_steps = scenario.nav_latency_steps
-        self.latency_s = self.latency_steps * scenario.time.control_period_s
-        self.lidar_noise_m = float(scenario.nav.lidar_noise_m)
-        self.quaternion_noise_rad = float(np.deg2rad(scenario.nav.quaternion_noise_deg))
+    def __init__(
+        self, lidar_noise_m: float, quaternion_noise_deg: float, latency_steps: int, period_s: float, seed: int
+    ) -> None:
+        self.latency_steps = latency_steps
+        self.latency_s = self.latency_steps * period_s
+        self.lidar_noise_m = float(lidar_noise_m)
+        self.quaternion_noise_rad = float(np.deg2rad(quaternion_noise_deg))
         self._rng_lidar = stream(seed, "nav.lidar")
         self._rng_q_chaser = stream(seed, "nav.q_chaser")
         self._rng_q_target = stream(seed, "nav.q_target")
         self._fifo: deque[NavSample] = deque()
         self._last_t: float | None = None
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, seed: int | None = None) -> NavModel:
+        """The NAV of ``scenario`` (its ``nav`` section and control period); ``seed`` defaults to ``scenario.seed``."""
+        s = scenario
+        return cls(
+            s.nav.lidar_noise_m,
+            s.nav.quaternion_noise_deg,
+            s.nav_latency_steps,
+            s.time.control_period_s,
+            s.seed if seed is None else seed,
+        )
 
     def _rotation_noise(self, rng: np.random.Generator) -> np.ndarray:
         h = self.quaternion_noise_rad

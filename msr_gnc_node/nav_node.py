@@ -17,11 +17,11 @@ import time
 
 from nav_msgs.msg import Odometry
 
-from msr_common import topics
+from msr_common import topics, wire
 from msr_gnc_node.nav_model import NavModel
 from msr_interfaces.msg import NavSolution
 from msr_ros import qos
-from msr_ros.convert import from_stamp, nav_to_msg, to_ns, truth_from_msgs
+from msr_ros.convert import nav_to_msg
 from msr_ros.runtime import MsrNode, main_for
 from msr_ros.timing import TimingLog
 
@@ -29,10 +29,10 @@ from msr_ros.timing import TimingLog
 class NavNode(MsrNode):
     def __init__(self) -> None:
         super().__init__(topics.NAV)
-        self.model = NavModel(self.scenario, self.scenario.seed)
-        self.period_ns = to_ns(self.scenario.time.control_period_s)
+        self.model = NavModel.from_scenario(self.scenario)
+        self.period_ns = wire.to_ns(self.scenario.time.control_period_s)
         self.end_ns = self.scenario.n_steps * self.period_ns
-        self.timing = TimingLog(str(self._param("run.timing_file", "")))
+        self.timing = TimingLog(self._param("run.timing_file"))
         self.pub = self.publisher(NavSolution, topics.NAV_SOLUTION)
         self.relative: dict[int, Odometry] = {}
         self.target: dict[int, Odometry] = {}
@@ -40,27 +40,27 @@ class NavNode(MsrNode):
         self.create_subscription(Odometry, topics.TRUTH_TARGET, self._on_target, qos.DATA)
 
     def _on_relative(self, msg: Odometry) -> None:
-        t = from_stamp(msg.header.stamp)
+        t = wire.stamp_ns(msg.header.stamp)
         self.relative[t] = msg
         self._emit(t)
 
     def _on_target(self, msg: Odometry) -> None:
-        t = from_stamp(msg.header.stamp)
+        t = wire.stamp_ns(msg.header.stamp)
         self.target[t] = msg
         self._emit(t)
 
     def _emit(self, t_ns: int) -> None:
         if t_ns in self.relative and t_ns in self.target:
-            truth = truth_from_msgs(self.relative.pop(t_ns), self.target.pop(t_ns))
+            truth = wire.truth(self.relative.pop(t_ns), self.target.pop(t_ns))
             if t_ns == 0:
                 for k in range(self.model.latency_steps):
-                    self.pub.publish(nav_to_msg(self.model.placeholder(k * self.period_ns / 1e9)))
+                    self.pub.publish(nav_to_msg(self.model.placeholder(wire.to_s(k * self.period_ns))))
             nav = self.model.ahead(truth)
-            if to_ns(nav.t_s) <= self.end_ns:
+            if wire.to_ns(nav.t_s) <= self.end_ns:
                 started = time.time_ns()
                 self.pub.publish(nav_to_msg(nav))
                 if self.timing.enabled:
-                    self.timing.record(to_ns(nav.t_s), started)
+                    self.timing.record(wire.to_ns(nav.t_s), started)
 
     def close(self) -> None:
         super().close()

@@ -15,6 +15,8 @@ import sys
 from functools import cache
 from pathlib import Path
 
+from msr_common.wire import NS
+
 PRIMITIVES = {
     "bool",
     "byte",
@@ -61,7 +63,7 @@ def log_time_ns(type_name: str, data: bytes, clock_ns: int) -> int:
     if type_name not in STAMPED_FIRST:
         return clock_ns
     sec, nsec = _TIME.unpack_from(data, 4)  # after the 4-byte CDR encapsulation header
-    return sec * 1_000_000_000 + nsec
+    return sec * NS + nsec
 
 
 def _share_dirs() -> list[Path]:

@@ -5,15 +5,25 @@ publishers are matched; it paces steps to the wall clock at ``run.speed`` > 0; i
 followers that never act on the flight trail by a bounded number of steps (the FDI by
 ``FDI_LAG_STEPS``, the recorder by ``RECORDER_LAG_STEPS``, both below the history depth, so
 nothing is dropped); and it keeps the progress file the orchestrator watches.
+
+It also makes sure the domain is the run's own: before time starts, and then every
+``STRANGER_CHECK_S`` of wall time, any node on the domain that is not one of the run's (nor a live
+view), a second node under one of the run's names, or a second publisher on a graph topic, stops
+it with exit code :data:`~msr_common.lifecycle.EXIT_STRANGERS` and a message naming them: what such
+a stranger publishes would otherwise stall or corrupt the lockstep, and the stall would be blamed
+on a node of the run.
 """
 
 from __future__ import annotations
 
+import sys
 import time
+from collections import Counter
 
 from std_msgs.msg import String, UInt64
 
 from msr_common import topics
+from msr_common.lifecycle import EXIT_STRANGERS, STRANGERS_SEEN
 from msr_common.progress import Progress, ProgressWriter
 from msr_interfaces.msg import FdiStatus
 from msr_ros import qos
@@ -21,13 +31,15 @@ from msr_ros.runtime import MsrNode
 
 FDI_LAG_STEPS = 10
 """How far the FDI may trail, in NAV samples: bounded so that it cannot fall behind."""
+STRANGER_CHECK_S = 1.0
+"""Wall seconds between two looks at the domain's nodes and publishers once time runs."""
 
 
 class TimeOwnerNode(MsrNode):
     def __init__(self, name: str) -> None:
         super().__init__(name)
-        self.speed = float(self._param("run.speed", 0.0))
-        progress = str(self._param("run.progress_file", ""))
+        self.speed = float(self._param("run.speed"))
+        progress = self._param("run.progress_file")
         self._progress = ProgressWriter(progress) if progress else None
         self.with_fdi = topics.FDI in self.graph_nodes
         self.fdi_count = 0
@@ -40,6 +52,7 @@ class TimeOwnerNode(MsrNode):
         self.ready_nodes: set[str] = set()
         self.create_subscription(String, topics.READY, self._on_ready, qos.READY)
         self.wall0 = 0.0
+        self._next_check = 0.0
 
     def _on_fdi(self, _msg: bytes) -> None:
         self.fdi_count += 1
@@ -54,9 +67,39 @@ class TimeOwnerNode(MsrNode):
         """Every other node announced itself and this node's publishers are matched."""
         return {n for n in self.graph_nodes if n != self.get_name()} <= self.ready_nodes and self.matched()
 
+    def strangers(self) -> list[str]:
+        """What speaks on this domain without being of this run, as the ROS graph shows it."""
+        names = Counter(name for name, _ in self.get_node_names_and_namespaces())
+        ours, views = set(self.graph_nodes), set(topics.VIEWS)
+        out = [f"node /{n}" for n in sorted(names) if n not in ours | views]
+        out += [f"{names[n]} nodes named /{n}" for n in sorted(names) if n in ours and names[n] > 1]
+        for topic in topics.TOPICS:
+            publishers = self.count_publishers(topic.name)
+            if publishers > 1:
+                out.append(f"{publishers} publishers on {topic.name} (the run has one)")
+        return out
+
+    def check_strangers(self) -> None:
+        """Stop the run (exit :data:`EXIT_STRANGERS`) when :meth:`strangers` finds any."""
+        found = self.strangers()
+        if found:
+            print(
+                f"{self.get_name()}: {STRANGERS_SEEN}" + "; ".join(found),
+                file=sys.stderr,
+                flush=True,
+            )
+            raise SystemExit(EXIT_STRANGERS)
+        self._next_check = time.monotonic() + STRANGER_CHECK_S
+
     def start_time(self) -> None:
+        self.check_strangers()
         self.wall0 = time.monotonic()
         self.get_logger().info(f"graph ready ({sorted(self.ready_nodes)}); sim time starts")
+
+    def poll(self) -> None:
+        super().poll()
+        if self.wall0 and time.monotonic() >= self._next_check:
+            self.check_strangers()
 
     def followers_caught_up(self, nav_published: int, clocks_published: int, final: bool = False) -> bool:
         """True when the FDI and the recorder are close enough behind to publish more (or all caught up)."""

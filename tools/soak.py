@@ -11,7 +11,7 @@ open file descriptors (no growth from the first run on); the Fast DDS shared-mem
 in full with ``rosbags`` (every message; the per-topic counts must be equal across runs and equal
 to the bag's summary) and compares each run's FDI result (``result.json`` ``fdi``) with the first
 run's. Prints one line per run and a before/after table; exits 0 when every check holds, 1 when
-one fails, 2 on invalid arguments (or scenario), 130 on Ctrl-C.
+one fails, 2 on invalid arguments (or scenario), 128 + the signal on SIGINT, SIGTERM or SIGHUP.
 """
 
 from __future__ import annotations
@@ -30,9 +30,11 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from msr_common.lifecycle import STOP_SIGNALS
 from msr_orchestrator.bag.reader import BagError, check, raw_messages, topic_counts
 from msr_orchestrator.graph import run as msr_run
-from msr_orchestrator.graph.launch import node_processes
+from msr_orchestrator.graph.processes import node_processes
+from msr_orchestrator.graph.run_folder import RunFolder
 from msr_orchestrator.graph.shm_cleanup import fast_dds_files, lock_is_free, segment_of
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -104,7 +106,7 @@ def soak_one(index: int, scenario: Path, run_dir: Path, extra: list[str], keep_b
     if rc == 0:
         counts, bag_problems = read_bag(run_dir / "bag")
         problems += bag_problems
-        fdi = json.loads((run_dir / "result.json").read_text()).get("fdi")
+        fdi = json.loads(RunFolder(run_dir).result_file.read_text()).get("fdi")
     shm = json.loads((run_dir / "logs" / "shm.json").read_text()) if (run_dir / "logs" / "shm.json").exists() else {}
     # the run's files still there as the same file (same inode) the nodes used, with no live owner
     now = fast_dds_files()
@@ -148,6 +150,10 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+STOP_EXIT_CODES = tuple(128 + s for s in STOP_SIGNALS)
+"""What ``msr-run`` returns when a stop signal ended it: the soak stops there too."""
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.runs < 1:
@@ -185,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         for problem in rec.problems:
             print(f"     ! {problem}", flush=True)
-        if rec.returncode in (2, 130, 143):
+        if rec.returncode == 2 or rec.returncode in STOP_EXIT_CODES:
             return rec.returncode
     failures = [f"run {r.index}: {p}" for r in records for p in r.problems]
     first = records[0]

@@ -54,6 +54,7 @@ class _WholeRecordsFile:
         return len(data)
 
     def tell(self) -> int:
+        """Offset of the next byte: ``mcap.writer.Writer`` reads it for its chunk, index and summary offsets."""
         return self.whole
 
     def flush(self) -> None:

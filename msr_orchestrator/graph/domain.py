@@ -1,7 +1,9 @@
 """A ROS_DOMAIN_ID of its own for each run, held by a file lock for the run's lifetime.
 
 Concurrent runs on one machine (tests, campaigns, two users) each hold a different id, so
-with LOCALHOST discovery they cannot hear each other. The lock dies with the process.
+with LOCALHOST discovery they cannot hear each other. The lock is an ``flock`` on an open file: the
+run's node processes inherit the descriptor, so the lock lives until the last process of the run has
+exited, even when the command that leased it died first.
 """
 
 from __future__ import annotations
@@ -36,9 +38,16 @@ class DomainLease:
             return
         raise RuntimeError(f"no free ROS_DOMAIN_ID in {DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1}")
 
+    def fileno(self) -> int:
+        """The lock file's descriptor, for the run's children to inherit."""
+        if self._file is None:
+            raise ValueError(f"the lease of ROS_DOMAIN_ID={self.domain_id} was released")
+        return self._file.fileno()
+
     def release(self) -> None:
+        """Close this process's descriptor; the lock is free once no child of the run holds it either
+        (an explicit unlock would free it under a child that still speaks on the domain)."""
         if self._file is not None:
-            fcntl.flock(self._file, fcntl.LOCK_UN)
             self._file.close()
             self._file = None
 

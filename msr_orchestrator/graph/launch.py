@@ -25,20 +25,14 @@ from typing import Any
 
 from msr_common import topics
 from msr_common.flat_params import flatten
+from msr_common.lifecycle import EXIT_STRANGERS, PARENT_PID_ENV, STRANGERS_SEEN, die_with_parent, interruptible
 from msr_common.progress import Progress, read_progress
 from msr_common.scenario import Scenario, dump_yaml, scenario_to_mapping
 from msr_orchestrator.graph.domain import DomainLease
+from msr_orchestrator.graph.processes import MODULES, describe, domain_speakers, orphaned_nodes
 from msr_orchestrator.graph.shm_cleanup import CleanupReport, ShmTracker
 from msr_ros.environment import ros_environment
 
-MODULES = {
-    topics.DYNAMICS: "msr_dynamics_node.node",
-    topics.NAV: "msr_gnc_node.nav_node",
-    topics.GNC: "msr_gnc_node.gnc_node",
-    topics.FDI: "msr_fdi_node.node",
-    topics.RECORDER: "msr_orchestrator.graph.recorder",
-    topics.PLAYER: "msr_orchestrator.graph.player",
-}
 STOP_GRACE_S = 3.0
 SHM_OBSERVE_S = 0.5
 """How often the nodes' shared-memory files are looked up while they run (wall seconds)."""
@@ -46,38 +40,25 @@ FULL_DISK_BYTES = 1 << 20
 """Free space under which a failed recorder's file system is reported as full (4 bag chunks)."""
 
 
-def node_processes(run_dir: Path | None = None) -> list[int]:
-    """Pids of the project's node processes on this machine; only those of ``run_dir``'s run if given
-    (their command line names its parameter file)."""
-    modules = [f"-m\0{m}\0" for m in MODULES.values()]
-    marker = None if run_dir is None else f"{run_dir / 'params.yaml'}\0"
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            cmd = (entry / "cmdline").read_bytes().decode(errors="replace")
-        except OSError:
-            continue
-        if any(m in cmd for m in modules) and (marker is None or marker in cmd):
-            pids.append(int(entry.name))
-    return pids
-
-
 class RunFailureError(RuntimeError):
-    """The graph failed; ``node`` names the process, ``log_tail`` its last log lines."""
+    """The graph failed; ``node`` names the process, ``log_tail`` its last log lines. ``str()`` is the
+    sentence the commands print: ``node msr_fdi exited with code 1 (...)``."""
 
-    def __init__(self, node: str, reason: str, log_tail: str = "") -> None:
-        super().__init__(f"{node}: {reason}")
+    def __init__(self, node: str, reason: str, log_tail: str = "", subject: str = "") -> None:
+        super().__init__(f"{subject or f'node {node}'} {reason}")
         self.node = node
         self.reason = reason
         self.log_tail = log_tail
 
 
-class RunInterruptedError(RuntimeError):
-    def __init__(self, signum: int) -> None:
-        super().__init__(f"interrupted by {signal.Signals(signum).name}")
-        self.signum = signum
+class ForeignNodesError(RunFailureError):
+    """Processes that are not of this run speak on its ROS domain: the run stops before sim time starts."""
+
+    def __init__(self, domain_id: int, strangers: list[str]) -> None:
+        reason = "is spoken on by what is not of this run: " + "; ".join(strangers)
+        super().__init__("", reason, subject=f"ROS_DOMAIN_ID={domain_id}")
+        self.domain_id = domain_id
+        self.strangers = strangers
 
 
 @dataclass
@@ -101,6 +82,8 @@ class GraphRun:
     shm: ShmTracker = field(default_factory=ShmTracker)
     """The Fast DDS shared-memory files the nodes used, removed in :meth:`stop` when stale."""
     shm_report: CleanupReport | None = None
+    domain_id: int = -1
+    """The leased ROS_DOMAIN_ID, once started."""
     _shm_observed_at: float = -1.0
 
     @property
@@ -147,7 +130,14 @@ class GraphRun:
         except OSError:
             return ""
 
-    def start(self, domain_id: int) -> None:
+    def start(self, lease: DomainLease) -> None:
+        """Start the nodes on ``lease``'s domain. Each child holds the lease's lock too (an inherited
+        descriptor), so the domain stays taken while any process of the run lives; each asks for SIGTERM
+        when this process dies (see :mod:`msr_common.lifecycle`)."""
+        domain_id = self.domain_id = lease.domain_id
+        strangers = domain_speakers(domain_id)
+        if strangers:
+            raise ForeignNodesError(domain_id, [describe(p) for p in strangers])
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         self.write_params()
         self.progress_file.unlink(missing_ok=True)
@@ -155,6 +145,7 @@ class GraphRun:
         (self.run_dir / "ros_domain_id").write_text(f"{domain_id}\n")
         print(f"{self.run_dir}: nodes on ROS_DOMAIN_ID={domain_id} (loopback only)", file=sys.stderr, flush=True)
         env = ros_environment(domain_id)
+        env[PARENT_PID_ENV] = str(os.getpid())
         # The recorder first: it subscribes to everything; the dynamics last, it starts time.
         order = [topics.RECORDER, *[n for n in self.nodes if n not in (topics.RECORDER, self.driver)], self.driver]
         for node in order:
@@ -177,6 +168,8 @@ class GraphRun:
                 stdin=subprocess.DEVNULL,
                 env=env,
                 start_new_session=True,
+                pass_fds=(lease.fileno(),),
+                preexec_fn=die_with_parent,
             )
             log.close()
 
@@ -201,6 +194,8 @@ class GraphRun:
                 rc = p.poll()
                 if rc is None:
                     continue
+                if rc == EXIT_STRANGERS:
+                    raise ForeignNodesError(self.domain_id, self._strangers(node))
                 if node == self.driver and rc == 0:
                     prog = self.read_progress()
                     if prog is None or prog.step != prog.n_steps:
@@ -236,6 +231,13 @@ class GraphRun:
                         self.log_tail(node),
                     )
             time.sleep(0.05)
+
+    def _strangers(self, node: str) -> list[str]:
+        """What ``node`` saw on the domain (its last log line), with the pids of the processes on this
+        machine that were started on the domain and are not of this run."""
+        own = {p.pid for p in self.procs.values()}
+        seen = self.log_tail(node, lines=1).strip().partition(STRANGERS_SEEN)[2]
+        return [seen or "unnamed nodes", *(describe(p) for p in domain_speakers(self.domain_id) if p.pid not in own)]
 
     def _exit_reason(self, node: str, rc: int) -> str:
         """Why ``node`` ended early: its exit code or signal, and its last log line."""
@@ -292,19 +294,24 @@ class GraphRun:
 
     def run(self, on_progress: Any = None) -> Progress:
         """Start, watch and stop; the domain id is leased for the run's duration."""
+        warn_orphans()
         lease = DomainLease()
-        previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-
-        def _interrupt(signum: int, _frame: object) -> None:
-            raise RunInterruptedError(signum)
-
         try:
-            for s in previous:
-                signal.signal(s, _interrupt)
-            self.start(lease.domain_id)
-            return self.watch(on_progress)
+            with interruptible():
+                self.start(lease)
+                return self.watch(on_progress)
         finally:
-            for s, h in previous.items():
-                signal.signal(s, h)
             self.stop()
             lease.release()
+
+
+def warn_orphans() -> None:
+    """Say which node processes of the project an earlier command left running (it died without
+    stopping them, e.g. a version of this project from before they died with their parent); they are
+    not this run's to kill."""
+    for p in orphaned_nodes():
+        print(
+            f"warning: {describe(p)} outlived the command that started it; stop it with kill {p.pid}",
+            file=sys.stderr,
+            flush=True,
+        )

@@ -45,8 +45,8 @@ def bag_steps(bag: Path, drop: set[str]) -> list[list[Message]]:
 class PlayerNode(TimeOwnerNode):
     def __init__(self) -> None:
         super().__init__(topics.PLAYER)
-        bag = Path(str(self._param("run.bag_in", "")))
-        drop = set(self._param("run.drop_topics", []))
+        bag = Path(self._param("run.bag_in"))
+        drop = set(self._param("run.drop_topics"))
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             self.steps = bag_steps(bag, drop)

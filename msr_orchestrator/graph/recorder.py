@@ -35,12 +35,12 @@ def qos_entries(profile: QoSProfile) -> list[dict[str, object]]:
 class RecorderNode(MsrNode):
     def __init__(self) -> None:
         super().__init__(topics.RECORDER)
-        bag = Path(str(self._param("run.bag", "")))
-        if not str(bag):
+        bag = self._param("run.bag")
+        if not bag:  # Path("") would be the working directory
             raise SystemExit("msr_recorder: parameter run.bag (the bag folder) is required")
-        self.bag = BagWriter(bag, compression=str(self._param("run.compression", "none")))
+        self.bag = BagWriter(Path(bag), compression=self._param("run.compression"))
         self.clock_ns = 0
-        wanted = [w for w in self._param("run.record_topics", []) if w]  # [""]: ROS has no empty array
+        wanted = [w for w in self._param("run.record_topics") if w]  # [""]: ROS has no empty array
         self.topics = (
             [t for t in topics.TOPICS if t.name in wanted] if wanted else topics.active_topics(self.graph_nodes)
         )

@@ -15,24 +15,38 @@ Exit codes: 0 success, 1 a failure of a node (named), 2 an invalid bag, paramete
 
 from __future__ import annotations
 
-import json
 import sys
 import warnings
-from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 from msr_common import cli_args, topics
+from msr_common.lifecycle import RunInterruptedError
 from msr_common.scenario import (
     ScenarioError,
     apply_overrides,
-    dump_yaml,
     read_scenario_mapping,
     scenario_from_mapping,
-    scenario_to_mapping,
 )
 from msr_orchestrator.bag.reader import BagError, PartialBagWarning, topic_counts
-from msr_orchestrator.graph.launch import GraphRun, RunFailureError, RunInterruptedError
+from msr_orchestrator.graph.launch import GraphRun, RunFailureError
+from msr_orchestrator.graph.run_folder import RunFolder, RunFolderError, timestamped
 from msr_orchestrator.graph.summary import run_result
+
+
+def _human(res: dict[str, Any]) -> str:
+    f = res.get("fdi", {})
+    det = "not detected" if f.get("detection_time_s") is None else f"detected {f['detection_time_s']:.1f} s"
+    iso = (
+        "not isolated"
+        if f.get("isolation_time_s") is None
+        else (f"thruster {f['isolated_thruster']} isolated {f['isolation_time_s']:.1f} s")
+    )
+    return (
+        f"msr-replay: FDI rerun on {res['source_bag']} -> {res['bag']}\n"
+        f"fdi: {det} and {iso} after the onset; J_T {f.get('threshold'):.4g} m; "
+        f"false alarm: {'yes' if f.get('false_alarm') else 'no'}"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -88,17 +102,15 @@ def main(argv: list[str] | None = None) -> int:
         record = sorted({*counts, topics.FDI_STATUS})
     else:
         nodes, record = (topics.PLAYER,), []
-    out = args.out or bag.parent.with_name(
-        f"{bag.parent.name}-{'rerun' if args.rerun_fdi else 'replay'}-{datetime.now(UTC):%Y%m%d-%H%M%S}"
-    )
-    if out.exists() and any(out.iterdir()):
-        print(f"msr-replay: --out {out}: folder exists and is not empty", file=sys.stderr)
+    out = args.out or bag.parent.with_name(timestamped(f"{bag.parent.name}-{'rerun' if args.rerun_fdi else 'replay'}"))
+    try:
+        folder = RunFolder.create(out, scenario)
+    except RunFolderError as err:
+        print(f"msr-replay: {err}", file=sys.stderr)
         return 2
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "scenario.yaml").write_text(dump_yaml(scenario_to_mapping(scenario)))
     graph = GraphRun(
         scenario,
-        out,
+        folder.path,
         nodes=nodes,
         speed=speed,
         driver=topics.PLAYER,
@@ -113,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         graph.run()
     except RunFailureError as err:
-        print(f"msr-replay: failed: node {err.node} {err.reason}\n{err.log_tail}", file=sys.stderr)
+        print(f"msr-replay: failed: {err}\n{err.log_tail}", file=sys.stderr)
         return 1
     except RunInterruptedError as err:
         print(f"msr-replay: {err}", file=sys.stderr)
@@ -127,22 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         "params": args.params,
         **run_result(scenario, graph.bag_dir),
     }
-    (out / "result.json").write_text(json.dumps(res, indent=2) + "\n")
-    if args.json:
-        print(json.dumps(res))
-    else:
-        f = res.get("fdi", {})
-        det = "not detected" if f.get("detection_time_s") is None else f"detected {f['detection_time_s']:.1f} s"
-        iso = (
-            "not isolated"
-            if f.get("isolation_time_s") is None
-            else (f"thruster {f['isolated_thruster']} isolated {f['isolation_time_s']:.1f} s")
-        )
-        print(
-            f"msr-replay: FDI rerun on {bag} -> {graph.bag_dir}\n"
-            f"fdi: {det} and {iso} after the onset; J_T {f.get('threshold'):.4g} m; "
-            f"false alarm: {'yes' if f.get('false_alarm') else 'no'}"
-        )
+    folder.finish(res, args.json, _human)
     return 0
 
 

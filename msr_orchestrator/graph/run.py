@@ -1,25 +1,25 @@
 """``msr-run SCENARIO.yaml``: run the node graph on one scenario and record every topic.
 
 Exit codes: 0 success, 1 a run failure (the node is named), 2 an invalid scenario or
-argument, 130 and 143 when interrupted by SIGINT and SIGTERM.
+argument, 130, 143 and 129 when stopped by SIGINT, SIGTERM and SIGHUP (a closed terminal).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 from msr_common import topics
 from msr_common.cli_args import Parser, existing_file, output_dir, override, parse_speed, positive_seconds, seed
+from msr_common.lifecycle import RunInterruptedError
 from msr_common.progress import Progress
-from msr_common.scenario import ScenarioError, dump_yaml, load_scenario, scenario_to_mapping
+from msr_common.scenario import ScenarioError, load_scenario
 from msr_orchestrator.bag.reader import BagError, topic_counts
-from msr_orchestrator.graph.launch import GraphRun, RunFailureError, RunInterruptedError
+from msr_orchestrator.graph.launch import GraphRun, RunFailureError
+from msr_orchestrator.graph.run_folder import RunFolder, RunFolderError, timestamped
 from msr_orchestrator.graph.summary import run_result
 
 
@@ -109,16 +109,17 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as err:
         print(f"msr-run: invalid scenario: {err}", file=sys.stderr)
         return 2
-    run_dir = args.out or Path("runs") / f"{scenario.name}-{datetime.now(UTC):%Y%m%d-%H%M%S}-seed{scenario.seed}"
-    if run_dir.exists() and any(run_dir.iterdir()):
-        print(f"msr-run: --out {run_dir}: folder exists and is not empty", file=sys.stderr)
+    try:
+        folder = RunFolder.create(
+            args.out or Path("runs") / timestamped(scenario.name, f"-seed{scenario.seed}"), scenario
+        )
+    except RunFolderError as err:
+        print(f"msr-run: {err}", file=sys.stderr)
         return 2
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "scenario.yaml").write_text(dump_yaml(scenario_to_mapping(scenario)))
     nodes = topics.NODES_WITHOUT_FDI if args.without_fdi else topics.ALL_NODES
     graph = GraphRun(
         scenario,
-        run_dir,
+        folder.path,
         nodes=nodes,
         speed=args.speed,
         compression=args.compression,
@@ -138,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         prog = graph.run(on_progress=show)
     except RunFailureError as err:
-        print(f"\nmsr-run: run failed: node {err.node} {err.reason}", file=sys.stderr)
+        print(f"\nmsr-run: run failed: {err}", file=sys.stderr)
         if err.log_tail:
             print(f"--- last log lines of {err.node} ---\n{err.log_tail}", file=sys.stderr)
         print(f"msr-run: what was recorded is in {graph.bag_dir}", file=sys.stderr)
@@ -175,8 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     except (BagError, RuntimeError) as err:
         print(f"msr-run: run failed: the bag cannot be read back: {err}", file=sys.stderr)
         return 1
-    (run_dir / "result.json").write_text(json.dumps(res, indent=2) + "\n")
-    print(json.dumps(res) if args.json else _human(res))
+    folder.finish(res, args.json, _human)
     return 0
 
 

@@ -8,7 +8,7 @@ reliable publishers. ``--once`` prints one frame a second after the first FDI st
 first one detected / confirmed, ``--wait-for``) and exits; ``--save`` writes the last frame as SVG or PNG.
 
 Exit codes: 0 success, 1 ``--once`` saw no such status within ``--duration``, 2 bad arguments,
-130 and 143 on SIGINT and SIGTERM.
+130, 143 and 129 on SIGINT, SIGTERM and SIGHUP.
 """
 
 from __future__ import annotations
@@ -26,13 +26,12 @@ from rich.console import Console, RenderableType
 from rich.live import Live
 from rosgraph_msgs.msg import Clock
 
-from msr_common import cli_args, topics
+from msr_common import cli_args, topics, wire
 from msr_fdi_node.validity import Validity
 from msr_interfaces.msg import FaultTruth, FdiStatus, NavSolution
 from msr_orchestrator.live.view_session import StopSignal, UsageError, add_domain_argument, resolve_domain, ros_session
 from msr_orchestrator.live.view_state import FaultView, StatusView, ViewState, render, save_frame
 from msr_ros import qos
-from msr_ros.convert import FAULT_TYPE_CODES, from_stamp
 
 MAX_DOMAIN_ID = 232
 """Largest ROS_DOMAIN_ID Fast DDS can map to ports on Linux."""
@@ -46,20 +45,20 @@ WAIT_FOR = {
     "confirmed": "FDI status with the isolation confirmed",
 }
 """``--wait-for`` choices and what each waits for."""
-FAULT_KINDS = {code: name for name, code in FAULT_TYPE_CODES.items()}
 
 
 def status_view(msg: FdiStatus) -> StatusView:
+    s = wire.fdi_sample(msg)
     return StatusView(
-        t_s=from_stamp(msg.header.stamp) / 1e9,
-        residual_norm_m=float(msg.residual_norm),
-        threshold_m=float(msg.threshold),
-        armed=bool(msg.armed),
-        detected=bool(msg.detected),
-        sigma=(int(msg.sigma[0]), int(msg.sigma[1]), int(msg.sigma[2])),
-        isolated_thruster=int(msg.isolated_thruster),
-        confirmed=bool(msg.confirmed),
-        validity=_validity_name(int(msg.validity)),
+        t_s=wire.stamp_s(msg.header.stamp),
+        residual_norm_m=s.residual_norm,
+        threshold_m=s.threshold,
+        armed=s.armed,
+        detected=s.detected,
+        sigma=s.sigma,
+        isolated_thruster=s.isolated_thruster,
+        confirmed=s.confirmed,
+        validity=_validity_name(s.validity),
     )
 
 
@@ -71,10 +70,11 @@ def _validity_name(code: int) -> str:
 
 
 def fault_view(msg: FaultTruth) -> FaultView:
+    kind = wire.FAULT_TYPES.get(int(msg.fault_type))
     return FaultView(
-        t_s=from_stamp(msg.header.stamp) / 1e9,
+        t_s=wire.stamp_s(msg.header.stamp),
         thruster=int(msg.thruster),
-        kind=FAULT_KINDS.get(int(msg.fault_type), "none"),
+        kind="none" if kind is None else kind.value,
         value=float(msg.value),
         onset_s=float(msg.onset_s),
         end_s=float(msg.end_s),
@@ -90,7 +90,7 @@ class DashboardNode(Node):
     """
 
     def __init__(self, state: ViewState) -> None:
-        super().__init__("msr_dashboard")
+        super().__init__(topics.DASHBOARD)
         self.state = state
         self.create_subscription(Clock, topics.CLOCK, self._on_clock, qos.VIEW)
         self.create_subscription(Odometry, topics.TRUTH_RELATIVE, self._on_relative, qos.VIEW)
@@ -101,11 +101,10 @@ class DashboardNode(Node):
         self.create_subscription(FaultTruth, topics.FAULT_TRUTH, self._on_fault, qos.VIEW)
 
     def _on_clock(self, msg: Clock) -> None:
-        self.state.on_clock(from_stamp(msg.clock), time.monotonic())
+        self.state.on_clock(wire.stamp_ns(msg.clock), time.monotonic())
 
     def _on_relative(self, msg: Odometry) -> None:
-        p, v = msg.pose.pose.position, msg.twist.twist.linear
-        self.state.on_relative([p.x, p.y, p.z], [v.x, v.y, v.z])
+        self.state.on_relative(wire.vec3(msg.pose.pose.position), wire.vec3(msg.twist.twist.linear))
 
     def drop_unused(self) -> None:
         """Called between executor turns: stop listening to NAV once the truth is heard."""
@@ -114,8 +113,7 @@ class DashboardNode(Node):
             self.nav_subscription = None
 
     def _on_nav(self, msg: NavSolution) -> None:
-        y = msg.lidar_position_m
-        self.state.on_nav(from_stamp(msg.header.stamp), [y.x, y.y, y.z])
+        self.state.on_nav(wire.stamp_ns(msg.header.stamp), wire.vec3(msg.lidar_position_m))
 
     def _on_status(self, msg: FdiStatus) -> None:
         self.state.on_status(status_view(msg))

@@ -9,7 +9,7 @@ server announces ``/clock`` as its time, so Foxglove's playhead follows sim time
 new session when sim time goes back (a new run on the domain).
 
 Exit codes: 0, 1 the server cannot start (e.g. port in use), 2 bad arguments (any host but
-127.0.0.1 included), 130 and 143 on SIGINT and SIGTERM.
+127.0.0.1 included), 130, 143 and 129 on SIGINT, SIGTERM and SIGHUP.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ class RelayNode(Node):
     """Raw subscriptions to every graph topic, each logging to its channel on ``server``."""
 
     def __init__(self, server: WebSocketServer) -> None:
-        super().__init__("msr_foxglove")
+        super().__init__(topics.FOXGLOVE)
         self.server = server
         self.clock_ns: int | None = None
         self.channels = {t.name: channel_for(t) for t in topics.TOPICS}

@@ -1,5 +1,5 @@
 """What the live views (``msr-dashboard``, ``msr-foxglove``) share: choosing the run's ROS domain,
-joining it with loopback-only discovery, and stopping on SIGINT/SIGTERM.
+joining it with loopback-only discovery, and stopping on SIGINT, SIGTERM or SIGHUP.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from msr_common import cli_args
+from msr_common.lifecycle import STOP_SIGNALS
 from msr_orchestrator.graph.domain import LOCK_DIR, leased_domains
 from msr_ros.environment import require_localhost, ros_environment
 
@@ -42,7 +43,7 @@ def resolve_domain(requested: int | None, prog: str) -> int:
 
 
 class StopSignal:
-    """Set by SIGINT or SIGTERM; ``exit_code`` is 128 + the signal number."""
+    """Set by any of :data:`~msr_common.lifecycle.STOP_SIGNALS`; ``exit_code`` is 128 + the signal number."""
 
     def __init__(self) -> None:
         self.event = threading.Event()
@@ -59,13 +60,13 @@ class StopSignal:
 
 @contextmanager
 def ros_session(domain_id: int) -> Iterator[StopSignal]:
-    """rclpy on ``domain_id`` with loopback-only discovery; SIGINT/SIGTERM set the yielded signal."""
+    """rclpy on ``domain_id`` with loopback-only discovery; SIGINT, SIGTERM and SIGHUP set the yielded signal."""
     env = ros_environment(domain_id)
     os.environ.clear()
     os.environ.update(env)
     require_localhost()
     stop = StopSignal()
-    previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.signal(s, stop) for s in STOP_SIGNALS}
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:
         yield stop

@@ -23,8 +23,9 @@ from rich.table import Table
 from rich.terminal_theme import SVG_EXPORT_THEME
 from rich.text import Text
 
+from msr_common.wire import to_s
+
 Array = NDArray[np.float64]
-NS = 1_000_000_000
 
 RTF_WINDOW_S = 2.0
 """Wall seconds over which the real-time factor is averaged."""
@@ -182,7 +183,7 @@ class ViewState:
 
     def on_clock(self, sim_ns: int, wall_s: float) -> None:
         """/clock: sim time ``sim_ns`` (ns) received at wall time ``wall_s`` (s)."""
-        t_s = sim_ns / NS
+        t_s = to_s(sim_ns)
         if self.sim_time_s is not None and t_s < self.sim_time_s:
             self.reset()
         self.sim_time_s = t_s
@@ -203,7 +204,7 @@ class ViewState:
         """/msr/nav/solution: y_m (3,), the target relative to the chaser (m); used when no truth is heard."""
         if self.range_source == "truth":
             return
-        t_s = t_ns / NS
+        t_s = to_s(t_ns)
         p = -np.asarray(lidar_position_m, dtype=np.float64)
         r = float(np.linalg.norm(p))
         self._nav_ranges.append((t_s, r))

@@ -21,10 +21,10 @@ import numpy as np
 from matplotlib.axes import Axes
 from numpy.typing import NDArray
 
-from msr_common import rotations, topics
-from msr_common.scenario import Fault, FaultType, Scenario, ScenarioError, load_scenario
-from msr_fdi_node.evaluation import evaluate
-from msr_gnc_node.estimation import relative_attitude
+from msr_common import rotations, topics, wire
+from msr_common.samples import FdiTrace
+from msr_common.scenario import Fault, Scenario, ScenarioError, load_scenario
+from msr_fdi_node.evaluation import FdiResult, evaluate, max_active_norm
 from msr_orchestrator.bag.reader import PartialBagWarning, messages
 from msr_orchestrator.report import ReportError
 from msr_orchestrator.report.figures import (
@@ -37,7 +37,6 @@ from msr_orchestrator.report.figures import (
     styled,
 )
 
-NS = 1_000_000_000
 Array = NDArray[np.float64]
 
 REPORT_TOPICS = [
@@ -64,18 +63,8 @@ class BagData:
     truth_t: Array
     position_m: Array
     """(K_truth, 3) chaser relative to the target, LVLH."""
-    fdi_t: Array
-    residual_norm: Array
-    """(K_fdi,) ‖r(k)‖, m (NaN for rejected samples)."""
-    threshold: Array
-    armed: NDArray[np.bool_]
-    detected: NDArray[np.bool_]
-    sigma: NDArray[np.int64]
-    """(K_fdi, 3) σ_j(k), 0 before isolation starts."""
-    isolated: NDArray[np.int64]
-    """(K_fdi,) confirmed thruster (latched), 0 none."""
-    correlations: Array
-    """(K_fdi, 8) the isolation scores of each thruster."""
+    fdi: FdiTrace
+    """The recorded FDI statuses (K_fdi), at their stamps."""
     command_t: Array
     open_rates: Array
     """(K_cmd, 8) commanded open rates u_thr,i in [0, 1]."""
@@ -94,31 +83,12 @@ class BagData:
     """(K_nav_valid, 3) NAV attitude (conj(Q_tgt) ⊗ Q_chs) against the truth, small-angle vector, body, deg."""
 
 
-def _ns(stamp: Any) -> int:
-    return int(stamp.sec) * NS + int(stamp.nanosec)
-
-
 def _fault(msg: Any, bag: Path) -> Fault | None:
     """The scenario fault a ``FaultTruth`` message describes (thruster 0: none)."""
-    if msg.thruster == 0:
-        return None
-    kinds = {
-        msg.TYPE_STUCK_OPEN: FaultType.STUCK_OPEN,
-        msg.TYPE_STUCK_CLOSED: FaultType.STUCK_CLOSED,
-        msg.TYPE_STUCK_AT: FaultType.STUCK_AT,
-        msg.TYPE_LOSS_OF_EFFICIENCY: FaultType.LOSS_OF_EFFICIENCY,
-    }
-    if msg.fault_type not in kinds:
-        raise ReportError(f"{bag}: {topics.FAULT_TRUTH} has an unknown fault_type {msg.fault_type}")
-    kind = kinds[msg.fault_type]
-    with_value = kind in (FaultType.STUCK_AT, FaultType.LOSS_OF_EFFICIENCY)
-    return Fault(
-        thruster=int(msg.thruster),
-        type=kind,
-        onset_s=float(msg.onset_s),
-        duration_s=float(msg.end_s - msg.onset_s),
-        value=float(msg.value) if with_value else None,
-    )
+    try:
+        return wire.fault(msg)
+    except ValueError:
+        raise ReportError(f"{bag}: {topics.FAULT_TRUTH} has an unknown fault_type {msg.fault_type}") from None
 
 
 def read_bag(bag: Path) -> BagData:
@@ -142,29 +112,26 @@ def read_bag(bag: Path) -> BagData:
             raise ReportError(f"{bag}: no {needed} message recorded (a run without the FDI cannot be reported on)")
     truth = rows[topics.TRUTH_RELATIVE]
     truth_ns = np.array([t for t, _ in truth], dtype=np.int64)
-    position = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z] for _, m in truth])
-    q_truth = np.array([[getattr(m.pose.pose.orientation, a) for a in "xyzw"] for _, m in truth])
+    position = np.array([wire.vec3(m.pose.pose.position) for _, m in truth])
+    q_truth = np.array([wire.quat(m.pose.pose.orientation) for _, m in truth])
     fault_rows = rows[topics.FAULT_TRUTH]
     fault = _fault(fault_rows[-1][1], bag) if fault_rows else None
-    status = [m for _, m in rows[topics.FDI_STATUS]]
     by_truth = {int(t): i for i, t in enumerate(truth_ns)}
     nav_t, nav_dp, nav_dq = [], [], []
     for _, m in rows[topics.NAV_SOLUTION]:
-        i = by_truth.get(_ns(m.measurement_stamp))
+        i = by_truth.get(wire.stamp_ns(m.measurement_stamp))
         if not m.valid or i is None:
             continue
-        y_m = np.array([m.lidar_position_m.x, m.lidar_position_m.y, m.lidar_position_m.z])
-        q_chs = np.array([getattr(m.chaser_attitude, a) for a in "xyzw"])
-        q_tgt = np.array([getattr(m.target_attitude, a) for a in "xyzw"])
-        nav_t.append(truth_ns[i] / NS)
-        nav_dp.append(-y_m - position[i])
-        nav_dq.append(np.degrees(rotations.error_vector(q_truth[i], relative_attitude(q_tgt, q_chs))))
+        nav = wire.nav_sample(m)
+        nav_t.append(wire.to_s(int(truth_ns[i])))
+        nav_dp.append(-nav.lidar_position_m - position[i])
+        nav_dq.append(np.degrees(rotations.error_vector(q_truth[i], rotations.relative(nav.q_target, nav.q_chaser))))
     cmd = rows[topics.THRUSTER_COMMAND]
     dlv = rows[topics.DELIVERED]
     wr = rows[topics.WRENCH_COMMAND]
 
     def times(items: list[tuple[int, Any]]) -> Array:
-        return np.array([t for t, _ in items], dtype=float) / NS
+        return np.array([t for t, _ in items], dtype=float) / wire.NS
 
     def stack(items: list[Any], width: int) -> Array:
         return np.array(items, dtype=float).reshape(-1, width)
@@ -174,16 +141,9 @@ def read_bag(bag: Path) -> BagData:
         messages=sum(len(v) for v in rows.values()),
         damage="; ".join(damage) or None,
         fault=fault,
-        truth_t=truth_ns / NS,
+        truth_t=truth_ns / wire.NS,
         position_m=position,
-        fdi_t=times(rows[topics.FDI_STATUS]),
-        residual_norm=np.array([m.residual_norm for m in status], dtype=float),
-        threshold=np.array([m.threshold for m in status], dtype=float),
-        armed=np.array([m.armed for m in status], dtype=bool),
-        detected=np.array([m.detected for m in status], dtype=bool),
-        sigma=np.array([list(m.sigma) for m in status], dtype=np.int64).reshape(-1, 3),
-        isolated=np.array([m.isolated_thruster for m in status], dtype=np.int64),
-        correlations=stack([list(m.correlations) for m in status], 8),
+        fdi=wire.fdi_trace([m for _, m in rows[topics.FDI_STATUS]]),
         command_t=times(cmd),
         open_rates=stack([list(m.open_rates) for _, m in cmd], 8),
         delivered_t=times(dlv),
@@ -197,17 +157,9 @@ def read_bag(bag: Path) -> BagData:
     )
 
 
-def fdi_result(data: BagData) -> dict[str, Any]:
-    """The ``fdi`` result of the run (the keys of ``result.json``'s ``fdi``) from the recorded statuses."""
-    return evaluate(
-        data.fdi_t,
-        data.residual_norm,
-        data.armed,
-        data.detected,
-        data.isolated,
-        float(data.threshold[-1]),
-        data.fault,
-    )
+def fdi_result(data: BagData) -> FdiResult:
+    """The ``fdi`` result of the run (``result.json``'s ``fdi``) from the recorded statuses and fault truth."""
+    return evaluate(data.fdi, data.fault)
 
 
 @dataclass(frozen=True)
@@ -225,12 +177,13 @@ class Events:
 
 
 def events(data: BagData, confirmation_samples: int | None) -> Events:
-    t = data.fdi_t
+    t = data.fdi.t_s
     onset = end = None
     if data.fault is not None:
         onset, end = data.fault.onset_s, data.fault.end_s
-    detection = float(t[np.argmax(data.detected)]) if data.detected.any() else None
-    i_conf = int(np.argmax(data.isolated != 0)) if data.isolated.any() else None
+    detected, isolated = data.fdi.detected, data.fdi.isolated_thruster
+    detection = float(t[np.argmax(detected)]) if detected.any() else None
+    i_conf = int(np.argmax(isolated != 0)) if isolated.any() else None
     confirmation = None if i_conf is None else float(t[i_conf])
     window = None
     if i_conf is not None and confirmation_samples is not None:
@@ -259,15 +212,16 @@ def fdi_figure(data: BagData, ev: Events, scenario: Scenario | None, path: Path)
     """‖r(k)‖ with J_T over the run and around the onset, the decision signal, σ_j(k) and the isolation scores."""
     fig = new_figure(11.0)
     axes = fig.subplots(5, 1, height_ratios=[1.1, 1.3, 0.55, 1.1, 1.1])
-    t, norm, j_t = data.fdi_t, data.residual_norm, data.threshold
+    trace = data.fdi
+    t, norm, j_t = trace.t_s, trace.residual_norm, trace.threshold
     faulty = None if data.fault is None else data.fault.thruster
 
     ax = axes[0]
     ok = np.isfinite(norm) & (norm > 0)
     ax.semilogy(t[ok], norm[ok], lw=0.7, color="tab:blue", label="‖r(k)‖")
     ax.plot(t, j_t, color=THRESHOLD_COLOR, ls="--", lw=1.0, label="J_T")
-    if not data.armed.all():
-        ax.axvspan(float(t[0]), float(t[np.argmax(data.armed)]) if data.armed.any() else float(t[-1]), color="0.85")
+    if not trace.armed.all():
+        ax.axvspan(float(t[0]), float(t[np.argmax(trace.armed)]) if trace.armed.any() else float(t[-1]), color="0.85")
         ax.text(float(t[0]) + 2.0, float(np.nanmax(norm[ok])) if ok.any() else 1.0, "not armed", va="top", fontsize=8)
     mark_onset(ax, ev.onset_s, ev.end_s, label=True)
     if ev.zoom != (float(t[0]), float(t[-1])):
@@ -287,16 +241,18 @@ def fdi_figure(data: BagData, ev: Events, scenario: Scenario | None, path: Path)
     ax.set_title("(b) residual norm and threshold (32), up to 4 J_T")
 
     ax = axes[2]
-    ax.step(tz, data.detected[zoom].astype(float), where="post", color="tab:purple", lw=1.5)
+    ax.step(tz, trace.detected[zoom].astype(float), where="post", color="tab:purple", lw=1.5)
     ax.set_ylim(-0.15, 1.25)
     ax.set_yticks([0, 1], ["no", "yes"])
     ax.set_ylabel("detected")
     ax.set_title("(c) decision signal")
 
     ax = axes[3]
-    ax.step(tz, data.isolated[zoom], where="post", color="black", lw=5.0, alpha=0.3, label="confirmed thruster")
+    ax.step(
+        tz, trace.isolated_thruster[zoom], where="post", color="black", lw=5.0, alpha=0.3, label="confirmed thruster"
+    )
     for j, dy in zip(range(3), (-0.15, 0.0, 0.15), strict=True):
-        ax.step(tz, data.sigma[zoom, j] + dy, where="post", lw=1.3, label=f"σ_{j + 1}(k)")
+        ax.step(tz, trace.sigma[zoom, j] + dy, where="post", lw=1.3, label=f"σ_{j + 1}(k)")
     if faulty is not None:
         ax.axhline(faulty, color=ONSET_COLOR, ls=":", lw=1.2, label=f"faulty thruster (truth) = {faulty}")
     ax.set_ylim(-0.5, 8.5)
@@ -308,7 +264,7 @@ def fdi_figure(data: BagData, ev: Events, scenario: Scenario | None, path: Path)
     ax = axes[4]
     for i in range(8):
         thick = faulty == i + 1
-        ax.plot(tz, data.correlations[zoom, i], lw=2.0 if thick else 0.9, color=f"C{i}", label=f"T{i + 1}")
+        ax.plot(tz, trace.correlations[zoom, i], lw=2.0 if thick else 0.9, color=f"C{i}", label=f"T{i + 1}")
     ax.set_ylabel(
         "cosine" if scenario is not None and scenario.fdi.isolation == "direction" else "|(1/N) Σ r_j u_thr,i|"
     )
@@ -454,18 +410,20 @@ def _yes(x: bool | None) -> str:
     return "-" if x is None else ("yes" if x else "no")
 
 
-def compare_with_result(fdi: dict[str, Any], result_json: Path) -> list[str]:
+def compare_with_result(fdi: FdiResult, result_json: Path) -> list[str]:
     """The ``fdi`` keys on which ``result_json`` disagrees with the bag, as readable differences."""
     try:
         recorded = json.loads(result_json.read_text()).get("fdi", {})
     except (OSError, ValueError) as err:
         raise ReportError(f"{result_json}: cannot read it ({err})") from None
-    return [f"{k}: bag {fdi[k]!r}, result.json {recorded.get(k)!r}" for k in fdi if recorded.get(k) != fdi[k]]
+    return [
+        f"{k}: bag {v!r}, result.json {recorded.get(k)!r}" for k, v in fdi.as_dict().items() if recorded.get(k) != v
+    ]
 
 
 def summary_markdown(
     data: BagData,
-    fdi: dict[str, Any],
+    fdi: FdiResult,
     ev: Events,
     scenario: Scenario | None,
     differences: list[str] | None,
@@ -484,16 +442,16 @@ def summary_markdown(
         ("fault truth", truth),
         ("fault thruster", "-" if f is None else str(f.thruster)),
         ("fault onset (s)", "-" if f is None else f"{f.onset_s:.3f}"),
-        ("detected", _yes(fdi["detected"])),
-        ("detection time after the onset (s)", _num(fdi["detection_time_s"], ".3f")),
+        ("detected", _yes(fdi.detected)),
+        ("detection time after the onset (s)", _num(fdi.detection_time_s, ".3f")),
         ("first declaration instant (s)", _num(ev.detection_s, ".3f")),
-        ("isolation time after the onset (s)", _num(fdi["isolation_time_s"], ".3f")),
-        ("isolated thruster", "-" if fdi["isolated_thruster"] is None else str(fdi["isolated_thruster"])),
-        ("correct", _yes(fdi["correct"])),
-        ("false alarm", _yes(fdi["false_alarm"])),
-        ("max fault-free ‖r‖ (m)", _num(fdi["max_fault_free_norm"], ".6g")),
-        ("threshold J_T (m)", _num(fdi["threshold"], ".6g")),
-        ("max ‖r‖ while the fault is active (m)", _num(_max_active(data), ".6g")),
+        ("isolation time after the onset (s)", _num(fdi.isolation_time_s, ".3f")),
+        ("isolated thruster", "-" if fdi.isolated_thruster is None else str(fdi.isolated_thruster)),
+        ("correct", _yes(fdi.correct)),
+        ("false alarm", _yes(fdi.false_alarm)),
+        ("max fault-free ‖r‖ (m)", _num(fdi.max_fault_free_norm, ".6g")),
+        ("threshold J_T (m)", _num(fdi.threshold, ".6g")),
+        ("max ‖r‖ while the fault is active (m)", _num(max_active_norm(data.fdi, data.fault), ".6g")),
     ]
     if scenario is not None:
         s = scenario.fdi
@@ -528,16 +486,6 @@ def summary_markdown(
     for p in figures:
         lines += [f"![{captions[p.name]}]({p.name})", ""]
     return "\n".join(lines)
-
-
-def _max_active(data: BagData) -> float | None:
-    """Largest armed ‖r‖ while the fault is active (the campaign's ``max_fault_norm``), None without one."""
-    f = data.fault
-    if f is None:
-        return None
-    t = data.fdi_t
-    active = (t >= f.onset_s - 1e-9) & (t < f.end_s - 1e-9) & data.armed & np.isfinite(data.residual_norm)
-    return float(data.residual_norm[active].max()) if active.any() else None
 
 
 def render_bag_report(bag: Path, run_dir: Path | None, out: Path) -> list[Path]:

@@ -1,8 +1,8 @@
 """The report of a campaign folder written by ``msr-campaign``: Table 1 per thruster, aggregates, distributions, ROC.
 
 The rows are read from ``results.csv`` as the campaign reads them back; the aggregates are
-:func:`msr_orchestrator.studies.campaign.aggregates_markdown` and the threshold sweep is
-:func:`msr_orchestrator.studies.campaign.roc_points` (for all fault runs and for each fault kind), so the
+:func:`msr_orchestrator.studies.campaign.aggregates.aggregates_markdown` and the threshold sweep is
+:func:`msr_orchestrator.studies.campaign.aggregates.roc_points` (for all fault runs and for each fault kind), so the
 figures show exactly the numbers of the tables. The paper's values are those of
 :mod:`msr_orchestrator.studies.table1`.
 """
@@ -22,15 +22,9 @@ from matplotlib.transforms import blended_transform_factory
 from msr_common.scenario import FaultType
 from msr_orchestrator.report import ReportError
 from msr_orchestrator.report.figures import new_figure, save, styled
-from msr_orchestrator.studies.campaign import (
-    COLUMNS,
-    CampaignError,
-    aggregates_markdown,
-    enumerate_runs,
-    load_spec,
-    optional_float,
-    roc_points,
-)
+from msr_orchestrator.studies.campaign.aggregates import aggregates_markdown, optional_float, roc_points
+from msr_orchestrator.studies.campaign.runner import COLUMNS
+from msr_orchestrator.studies.campaign.spec import CampaignError, enumerate_runs, load_spec
 from msr_orchestrator.studies.table1 import PAPER_DETECTION_S, PAPER_ISOLATION_S
 
 Row = dict[str, str]

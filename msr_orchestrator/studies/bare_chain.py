@@ -76,7 +76,7 @@ class BareNode(MsrNode):
         if self.role == topics.DYNAMICS:
             self.create_subscription(String, topics.READY, lambda m: self.ready_nodes.add(m.data), qos.READY)
         self.wall0 = 0.0
-        progress = str(self._param("run.progress_file", ""))
+        progress = self._param("run.progress_file")
         self._progress = ProgressWriter(progress) if progress and self.role == topics.DYNAMICS else None
 
     def _counter(self, topic: str) -> Callable[[bytes], None]:

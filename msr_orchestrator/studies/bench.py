@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from msr_common.cli_args import Parser, choices_list, existing_file, float_in, int_in, override
+from msr_common.lifecycle import RunInterruptedError, interruptible
 from msr_common.scenario import ScenarioError, load_scenario
 from msr_orchestrator.studies import bench_measures as m
 
@@ -128,8 +129,12 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as err:
         print(f"msr-bench: invalid scenario: {err}", file=sys.stderr)
         return 2
-    with tempfile.TemporaryDirectory(prefix="msr-bench-") as tmp:
-        r = measure(args, Path(tmp))
+    try:
+        with interruptible(), tempfile.TemporaryDirectory(prefix="msr-bench-") as tmp:
+            r = measure(args, Path(tmp))
+    except RunInterruptedError as err:
+        print(f"msr-bench: {err}; what it started is stopped", file=sys.stderr)
+        return 128 + err.signum
     if args.json:
         print(json.dumps(r))
         return 0

@@ -11,26 +11,24 @@ scenario and seed the FDI statuses equal the graph's bit for bit.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Any
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
 
-from msr_common.samples import CommandSample, FdiSample, NavSample, Truth
+from msr_common import rotations, wire
+from msr_common.samples import CommandSample, FdiSample, FdiTrace, NavSample, Truth
 from msr_common.scenario import Scenario
 from msr_dynamics_node.world import World
 from msr_fdi_node.design import Design
-from msr_fdi_node.evaluation import evaluate
-from msr_fdi_node.fdi import Fdi
+from msr_fdi_node.evaluation import FdiResult, evaluate
+from msr_fdi_node.fdi import fdi_from_scenario
+from msr_fdi_node.gate import CommandMatcher
+from msr_fdi_node.scheme import FdiScheme
 from msr_gnc_node.gnc import Gnc
 from msr_gnc_node.nav_model import NavModel
 
-NS = 1_000_000_000
-
-
-def _stamp_s(t_s: float) -> float:
-    """A time as it comes back from a message stamp (integer nanoseconds)."""
-    return round(t_s * NS) / NS
+IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 @dataclass
@@ -63,38 +61,25 @@ class FdiRun:
 
     flight: Flight
     statuses: list[FdiSample]
-    threshold: float
 
-    def arrays(self) -> dict[str, NDArray[Any]]:
-        s = self.statuses
-        return {
-            "residual_norm": np.array([x.residual_norm for x in s]),
-            "armed": np.array([x.armed for x in s]),
-            "detected": np.array([x.detected for x in s]),
-            "isolated_thruster": np.array([x.isolated_thruster for x in s]),
-        }
+    @cached_property
+    def trace(self) -> FdiTrace:
+        """The statuses as columns, at the publication instants t_k of the flight."""
+        return FdiTrace.from_samples(self.statuses, self.flight.t_s)
 
-    def result(self) -> dict[str, Any]:
-        a = self.arrays()
-        return evaluate(
-            self.flight.t_s,
-            a["residual_norm"],
-            a["armed"],
-            a["detected"],
-            a["isolated_thruster"],
-            self.threshold,
-            self.flight.scenario.fault,
-        )
+    def fdi_result(self) -> FdiResult:
+        """The run's ``fdi`` result against the scenario's fault."""
+        return evaluate(self.trace, self.flight.scenario.fault)
 
 
 def fly(scenario: Scenario) -> Flight:
     """Fly ``scenario`` to its end with the dynamics, NAV and GNC cores of the node graph."""
-    world = World(scenario)
-    nav_model = NavModel(scenario, scenario.seed)
-    gnc = Gnc(scenario, scenario.seed)
+    world = World.from_scenario(scenario)
+    nav_model = NavModel.from_scenario(scenario)
+    gnc = Gnc.from_scenario(scenario)
     n = scenario.n_steps
-    period_ns = round(scenario.time.control_period_s * NS)
-    t = np.arange(n + 1) * period_ns / NS
+    period_ns = wire.to_ns(scenario.time.control_period_s)
+    t = np.arange(n + 1) * period_ns / wire.NS
     pos = np.empty((n + 1, 3))
     vel = np.empty((n + 1, 3))
     att = np.empty(n + 1)
@@ -102,29 +87,34 @@ def fly(scenario: Scenario) -> Flight:
     commands: list[CommandSample] = []
     zero3 = np.zeros(3)
     for k in range(n + 1):
-        truth: Truth = replace(world.truth(), t_s=k * period_ns / NS)
+        truth: Truth = replace(world.truth(), t_s=wire.to_s(k * period_ns))
         nav = nav_model.sample(truth)
-        nav = replace(nav, t_s=_stamp_s(nav.t_s), measurement_t_s=_stamp_s(nav.measurement_t_s))
+        nav = replace(nav, t_s=wire.through_stamp(nav.t_s), measurement_t_s=wire.through_stamp(nav.measurement_t_s))
         cmd = gnc.step(nav)
-        wire = replace(cmd, t_s=_stamp_s(cmd.t_s), force_body_n=zero3, torque_body_nm=zero3)
+        sent = replace(cmd, t_s=wire.through_stamp(cmd.t_s), force_body_n=zero3, torque_body_nm=zero3)
         navs.append(nav)
-        commands.append(wire)
+        commands.append(sent)
         pos[k] = truth.position_lvlh_m
         vel[k] = truth.velocity_lvlh_mps
-        att[k] = np.degrees(2.0 * np.arccos(min(1.0, abs(float(truth.q_lvlh_body[3])))))
+        att[k] = np.degrees(rotations.angle_between(truth.q_lvlh_body, IDENTITY))
         if k < n:
-            world.apply(wire)
+            world.apply(sent)
             world.advance()
     return Flight(scenario, t, pos, vel, att, navs, commands)
 
 
-def replay_fdi(flight: Flight, fdi: Fdi) -> FdiRun:
+def replay_fdi(flight: Flight, fdi: FdiScheme) -> FdiRun:
     """Run ``fdi`` on the flight's NAV samples, each with the command stamped at its measurement time."""
-    by_stamp = {round(c.t_s * NS): c for c in flight.commands}
-    statuses = [fdi.step(nav, by_stamp.get(round(nav.measurement_t_s * NS))) for nav in flight.navs]
-    return FdiRun(flight, statuses, fdi.threshold)
+    matcher = CommandMatcher()
+    statuses: list[FdiSample] = []
+    for nav, command in zip(flight.navs, flight.commands, strict=True):  # the node's order: NAV k, then command k
+        matcher.add_nav(nav)
+        statuses += [fdi.step(n, c) for n, c in matcher.ready()]
+        matcher.add_command(command)
+        statuses += [fdi.step(n, c) for n, c in matcher.ready()]
+    return FdiRun(flight, statuses)
 
 
 def run_inprocess(scenario: Scenario, design: Design | None = None, threshold_m: float | None = None) -> FdiRun:
     """Fly ``scenario`` and run its FDI (or the given design and J_T), as the node graph does."""
-    return replay_fdi(fly(scenario), Fdi(scenario, design=design, threshold_m=threshold_m))
+    return replay_fdi(fly(scenario), fdi_from_scenario(scenario, design=design, threshold_m=threshold_m))

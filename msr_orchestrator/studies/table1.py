@@ -35,8 +35,8 @@ from msr_common.cli_args import (
 )
 from msr_common.scenario import Scenario, ScenarioError, load_scenario
 from msr_fdi_node.decision import threshold_from_max
-from msr_fdi_node.design import Design, paper_design, plain_design
-from msr_fdi_node.fdi import Fdi, cached_design
+from msr_fdi_node.design import Design, cached_design, design_inputs
+from msr_fdi_node.fdi import fdi_from_scenario
 from msr_orchestrator.studies.fast_path import Flight, fly, replay_fdi
 
 PAPER_DETECTION_S = [1.1, 0.7, 0.5, 0.4, 0.4, 0.5, 0.7, 1.1]
@@ -46,11 +46,7 @@ ISOLATIONS = ("correlation", "direction")
 
 
 def _design(scenario: Scenario, name: str) -> Design:
-    if name == "paper":
-        return paper_design(scenario)
-    if name == "plain":
-        return plain_design(scenario)
-    return cached_design(scenario.model_copy(update={"fdi": scenario.fdi.model_copy(update={"design": name})}))
+    return cached_design(design_inputs(scenario, kind=name))
 
 
 def _scenario(path: Path, thruster: int | None, seed: int, overrides: list[str]) -> Scenario:
@@ -74,9 +70,8 @@ def _fly(args: tuple[Path, int | None, int, list[str]]) -> Flight:
 
 def max_armed_norm(flight: Flight, design: Design) -> float:
     """Largest ‖r‖ while the decision test is armed; with no declaration possible (J_T = 1e9)."""
-    run = replay_fdi(flight, Fdi(flight.scenario, design=design, threshold_m=1e9))
-    a = run.arrays()
-    return float(a["residual_norm"][a["armed"] & np.isfinite(a["residual_norm"])].max())
+    trace = replay_fdi(flight, fdi_from_scenario(flight.scenario, design=design, threshold_m=1e9)).trace
+    return float(trace.residual_norm[trace.armed & np.isfinite(trace.residual_norm)].max())
 
 
 def _with_isolation(s: Scenario, isolation: str) -> Scenario:
@@ -104,7 +99,9 @@ def evaluate_variants(
     out = []
     for isolation in isolations:
         rows = [
-            replay_fdi(f, Fdi(_with_isolation(f.scenario, isolation), design=design, threshold_m=j_t)).result()
+            replay_fdi(f, fdi_from_scenario(_with_isolation(f.scenario, isolation), design=design, threshold_m=j_t))
+            .fdi_result()
+            .as_dict()
             for f in faults
         ]
         out.append(

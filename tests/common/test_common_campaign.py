@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from msr_orchestrator.studies import campaign
+from msr_orchestrator.studies.campaign import engines, runner
 
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "stuck_open.yaml"
 
@@ -40,7 +40,7 @@ def _rows(out: Path) -> list[dict[str, str]]:
 
 def test_a_small_campaign_writes_one_row_per_run_and_its_aggregates(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    assert campaign.main([str(_spec(tmp_path)), "--out", str(out), "--workers", "2"]) == 0
+    assert runner.main([str(_spec(tmp_path)), "--out", str(out), "--workers", "2"]) == 0
     rows = {r["run_id"]: r for r in _rows(out)}
     assert set(rows) == {"stuck_open-t1-on50-s1", "stuck_open-t5-on50-s1", "fault_free-s101"}
     for t in (1, 5):
@@ -57,16 +57,16 @@ def test_a_small_campaign_writes_one_row_per_run_and_its_aggregates(tmp_path: Pa
 
 
 def test_a_failing_run_is_recorded_and_does_not_stop_the_campaign(tmp_path: Path, monkeypatch) -> None:
-    real = campaign.run_inprocess
+    real = engines.run_inprocess
 
     def flaky(scenario):
         if scenario.fault is not None and scenario.fault.thruster == 5:
             raise RuntimeError("injected failure")
         return real(scenario)
 
-    monkeypatch.setattr(campaign, "run_inprocess", flaky)
+    monkeypatch.setattr(engines, "run_inprocess", flaky)
     out = tmp_path / "out"
-    assert campaign.main([str(_spec(tmp_path)), "--out", str(out)]) == 0
+    assert runner.main([str(_spec(tmp_path)), "--out", str(out)]) == 0
     rows = {r["run_id"]: r for r in _rows(out)}
     assert rows["stuck_open-t5-on50-s1"]["status"] == "failed"
     assert "injected failure" in rows["stuck_open-t5-on50-s1"]["error"]
@@ -118,14 +118,14 @@ def test_invalid_specs_exit_2_naming_the_field(tmp_path: Path, text: str, named:
     if named == "nothing to run":
         (tmp_path / "out").mkdir()
         (tmp_path / "out" / "results.csv").write_text("run_id,status\n")
-    assert campaign.main([str(spec), "--out", str(tmp_path / "out")]) == 2
+    assert runner.main([str(spec), "--out", str(tmp_path / "out")]) == 2
     assert named in capsys.readouterr().err
 
 
 def test_the_dask_engine_on_a_local_cluster_gives_the_local_rows(tmp_path: Path) -> None:
     spec = _spec(tmp_path)
-    assert campaign.main([str(spec), "--out", str(tmp_path / "local"), "--workers", "2"]) == 0
-    assert campaign.main([str(spec), "--out", str(tmp_path / "dask"), "--engine", "dask", "--workers", "2"]) == 0
+    assert runner.main([str(spec), "--out", str(tmp_path / "local"), "--workers", "2"]) == 0
+    assert runner.main([str(spec), "--out", str(tmp_path / "dask"), "--engine", "dask", "--workers", "2"]) == 0
 
     def comparable(out: Path) -> dict[str, dict[str, str]]:
         return {r["run_id"]: {k: v for k, v in r.items() if k != "wall_s"} for r in _rows(out)}

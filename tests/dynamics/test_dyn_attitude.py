@@ -39,7 +39,7 @@ def test_torque_free_motion_conserves_momentum_and_energy(inertia):
         ],
     )
     inertia_v = np.array(inertia)
-    w = World(s, gravity_gradient=False)
+    w = World.from_scenario(s, gravity_gradient=False)
     h0, e0 = invariants(w, inertia_v)
     w0 = w.inertial_state().rate_body_radps
     for _ in range(1000):  # 100 s
@@ -57,7 +57,7 @@ def test_torque_free_motion_conserves_momentum_and_energy(inertia):
 
 def test_constant_torque_about_a_principal_axis_gives_linear_rate():
     s = load_scenario(SCENARIOS / "fault_free.yaml")
-    w = World(s, gravity_gradient=False)
+    w = World.from_scenario(s, gravity_gradient=False)
     thrust = s.thrusters.thrust_n
     # thrusters 1 and 5 fire opposite along parallel lines 2.5 m apart in x: a pure -y couple
     torque_y = -thrust * 2.5 * 0.819152
@@ -77,7 +77,7 @@ def test_constant_torque_about_a_principal_axis_gives_linear_rate():
         assert abs(rate[0]) < 1e-15 and abs(rate[2]) < 1e-15
     assert rate[1] == pytest.approx(wy0 + torque_y * 1.8975 / Iy, rel=1e-12)
     # the couple has no net force: the relative velocity keeps its free-motion value
-    free = World(s, gravity_gradient=False)
+    free = World.from_scenario(s, gravity_gradient=False)
     for _ in range(20):
         free.apply(idle_command(free.t_s))
         free.advance()

@@ -61,7 +61,7 @@ def run_unperturbed(r0, v0):
     )
     a = s.mars.equatorial_radius_m + s.orbit.altitude_m
     n = mean_motion(s.mars.gm_m3ps2, a)
-    w = World(s, gravity_gradient=False)
+    w = World.from_scenario(s, gravity_gradient=False)
     n_periods = math.ceil(2 * math.pi / n / s.time.control_period_s)
     t, pos = [], []
     for _ in range(n_periods + 1):

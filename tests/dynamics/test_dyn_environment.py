@@ -20,13 +20,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from oracles import ReferenceModel
 
 from msr_common.cw import mean_motion
 from msr_common.scenario import load_scenario
 from msr_dynamics_node import environment as env
 from msr_dynamics_node import frames
-from msr_dynamics_node.reference_model import ReferenceModel
-from msr_dynamics_node.world import World, make_derivative
+from msr_dynamics_node.world import initial_state, make_derivative
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 SEPARATION_M = 20.0
@@ -85,7 +85,7 @@ def test_j2_differential_matches_gradient_and_estimate(scenario):
 
 def test_drag_differential_matches_dynamic_pressure_estimate(scenario):
     m = scenario.mars
-    model = env.MarsEnvironment(scenario)
+    model = env.MarsEnvironment.of(scenario.mars, scenario.perturbations)
     tgt = env.BallisticCoefficients.of(scenario.target)
     chs = env.BallisticCoefficients.of(scenario.chaser)
     r, v = target_state(scenario, 0.0)
@@ -109,7 +109,7 @@ def test_drag_differential_matches_dynamic_pressure_estimate(scenario):
 
 def test_srp_differential_and_shadow(scenario):
     m = scenario.mars
-    model = env.MarsEnvironment(scenario)
+    model = env.MarsEnvironment.of(scenario.mars, scenario.perturbations)
     tgt = env.BallisticCoefficients.of(scenario.target)
     chs = env.BallisticCoefficients.of(scenario.chaser)
     sun = np.array(m.sun_direction_inertial)
@@ -131,11 +131,11 @@ def test_switches_turn_each_perturbation_off(scenario):
         SCENARIOS / "fault_free.yaml",
         overrides=["perturbations.j2=false", "perturbations.drag=false", "perturbations.srp=false"],
     )
-    model = env.MarsEnvironment(off)
+    model = env.MarsEnvironment.of(off.mars, off.perturbations)
     chs = env.BallisticCoefficients.of(off.chaser)
     r, v = target_state(off, 10.0)
     np.testing.assert_array_equal(model.acceleration(r, v, chs), env.two_body_acceleration(r, off.mars.gm_m3ps2))
-    on = env.MarsEnvironment(scenario)
+    on = env.MarsEnvironment.of(scenario.mars, scenario.perturbations)
     assert np.linalg.norm(on.acceleration(r, v, chs) - model.acceleration(r, v, chs)) > 1e-3  # J2 dominates
 
 
@@ -152,12 +152,16 @@ def test_world_derivative_matches_reference_model(switches):
             "chaser.inertia_kgm2=[1500.0, 1800.0, 2100.0]",
         ],
     )
-    world = World(s)
-    deriv = make_derivative(s)
+    deriv = make_derivative(
+        env.MarsEnvironment.of(s.mars, s.perturbations),
+        env.BallisticCoefficients.of(s.target),
+        env.BallisticCoefficients.of(s.chaser),
+        s.chaser.inertia_kgm2,
+    )
     ref = ReferenceModel(s)
     rng = np.random.default_rng(7)
     for _ in range(5):
-        st = world.state_vector
+        st = initial_state(s.orbit, s.mars.gm_m3ps2, s.mars.equatorial_radius_m, s.chaser.initial)
         st[6:12] += rng.normal(size=6) * [20, 20, 20, 0.02, 0.02, 0.02]
         q = rng.normal(size=4)
         st[12:16] = q / np.linalg.norm(q)

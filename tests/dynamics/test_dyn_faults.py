@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from oracles import open_fraction
 
 from msr_common.samples import CommandSample
 from msr_common.scenario import FaultType, load_scenario
@@ -61,7 +62,7 @@ def test_delivered_fraction_follows_eq_30_only_inside_the_window(kind, thruster)
     # an interval straddling onset (and one straddling the end): eq. (30) pointwise, by quadrature
     for t0, t1 in ((0.5, 0.6), (0.8, 0.9), (0.52, 0.91)):
         t = np.linspace(t0, t1, 40_001)
-        p = tr.open_fraction(t)[:, i]
+        p = open_fraction(tr, t)[:, i]
         active = (t >= ONSET) & (t < END)
         f = np.where(active, expected_inside(kind, value, p), p)
         quad = np.trapezoid(f, t) / (t1 - t0)
@@ -106,8 +107,8 @@ def test_world_applies_the_scenario_fault_and_reports_it(kind):
     if value is not None:
         overrides.append(f"fault.value={value}")
     s = load_scenario(SCENARIOS / "stuck_open.yaml", overrides=overrides)
-    w = World(s)
-    fault = ThrusterFault.from_scenario(s.fault)
+    w = World.from_scenario(s)
+    fault = ThrusterFault.of(s.fault)
     cmds = []
     for k in range(12):
         ft = w.fault_truth()
@@ -122,12 +123,12 @@ def test_world_applies_the_scenario_fault_and_reports_it(kind):
         np.testing.assert_allclose(
             w.delivered_fractions, PulseTrain.from_commands(cmds).mean_fractions(t0, w.t_s, fault), atol=1e-13
         )
-    assert World(load_scenario(SCENARIOS / "fault_free.yaml")).fault_truth() is None
+    assert World.from_scenario(load_scenario(SCENARIOS / "fault_free.yaml")).fault_truth() is None
 
 
 def test_world_stuck_open_acts_without_any_pulse_and_weights_partial_periods():
     s = load_scenario(SCENARIOS / "stuck_open.yaml", overrides=["fault.onset_s=0.25", "fault.duration_s=0.2"])
-    w = World(s)
+    w = World.from_scenario(s)
     got = []
     for _ in range(6):
         w.apply(idle_command(w.t_s))

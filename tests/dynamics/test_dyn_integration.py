@@ -3,7 +3,7 @@
 Model: two-body + J2 + drag + SRP on both bodies (drag and SRP scaled up 1e4 and 1e3 so
 that they are well above the tolerances), gravity-gradient torque, a triaxial chaser with an
 initial attitude error and rates, 10 s of thrusting, then 290 s of coasting. The reference
-integrates :class:`~msr_dynamics_node.reference_model.ReferenceModel` (numpy, absolute
+integrates :class:`oracles.ReferenceModel` (numpy, absolute
 inertial states) from one thrust discontinuity to the next. Pulse edges fall on substep
 boundaries here (rise time 0, delay and on-times whole multiples of the 0.01 s step), so
 the held substep mean is the exact thrust and any difference is integration error.
@@ -26,6 +26,7 @@ import itertools
 from pathlib import Path
 
 import numpy as np
+from oracles import ReferenceModel, absolute_state, open_fraction
 from scipy.integrate import solve_ivp
 
 from msr_common import rotations
@@ -33,7 +34,6 @@ from msr_common.samples import CommandSample
 from msr_common.scenario import load_scenario
 from msr_dynamics_node import frames
 from msr_dynamics_node.pulses import PulseTrain, idle_command
-from msr_dynamics_node.reference_model import ReferenceModel
 from msr_dynamics_node.thrusters import ThrusterGeometry
 from msr_dynamics_node.world import World
 
@@ -56,8 +56,8 @@ def test_world_matches_solve_ivp_on_full_perturbed_model():
             "chaser.initial.velocity_lvlh_mps=[0.02, 0.001, -0.002]",
         ],
     )
-    world = World(s)
-    y0 = ReferenceModel.from_world_state(world.state_vector)
+    world = World.from_scenario(s)
+    y0 = absolute_state(world)
     commands = []
     for k in range(TOTAL_PERIODS):
         t = k * TS
@@ -69,7 +69,7 @@ def test_world_matches_solve_ivp_on_full_perturbed_model():
         commands.append(c)
         world.apply(c)
         world.advance()
-    got = ReferenceModel.from_world_state(world.state_vector)
+    got = absolute_state(world)
 
     # reference: piecewise-constant thrust between the pulse edges
     train = PulseTrain.from_commands(commands[:FIRING_PERIODS])
@@ -78,11 +78,11 @@ def test_world_matches_solve_ivp_on_full_perturbed_model():
             np.concatenate(([0.0, TOTAL_PERIODS * TS], train.start_s.ravel(), (train.start_s + train.on_s).ravel())), 12
         )
     )
-    ft = ThrusterGeometry.from_scenario(s).force_torque_matrix()
+    ft = ThrusterGeometry.of(s.thrusters).force_torque_matrix()
     model = ReferenceModel(s)
     y = y0
     for a, b in itertools.pairwise(edges):
-        load = ft @ train.open_fraction(0.5 * (a + b))
+        load = ft @ open_fraction(train, 0.5 * (a + b))
         sol = solve_ivp(
             lambda _t, yy, load=load: model.derivative(yy, load[:3], load[3:]),
             (a, b),

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from oracles import open_fraction
 
 from msr_common.samples import CommandSample
 from msr_common.scenario import load_scenario
@@ -29,19 +30,19 @@ def test_single_pulse_shape():
     train = PulseTrain.from_commands([command(2.0, on, delay=0.12, rise=rise)])
     s = 2.12
     i = 0  # on 0.05, rise 0.005
-    assert train.open_fraction(s - 1e-9)[i] == 0.0
-    assert train.open_fraction(s + 0.0025)[i] == pytest.approx(0.5, abs=1e-12)  # linear ramp
-    assert train.open_fraction(s + 0.03)[i] == 1.0
-    assert train.open_fraction(s + 0.05 + 0.001)[i] == pytest.approx(0.8, abs=1e-9)  # ramp-down starts at s + on
-    assert train.open_fraction(s + 0.055 + 1e-9)[i] == 0.0
+    assert open_fraction(train, s - 1e-9)[i] == 0.0
+    assert open_fraction(train, s + 0.0025)[i] == pytest.approx(0.5, abs=1e-12)  # linear ramp
+    assert open_fraction(train, s + 0.03)[i] == 1.0
+    assert open_fraction(train, s + 0.05 + 0.001)[i] == pytest.approx(0.8, abs=1e-9)  # ramp-down starts at s + on
+    assert open_fraction(train, s + 0.055 + 1e-9)[i] == 0.0
     # on-time shorter than the rise time: the ramp is cut short, peak on/rise, impulse still on
-    assert train.open_fraction(s + 0.004)[3] == pytest.approx(0.003 / 0.005, abs=1e-12)
+    assert open_fraction(train, s + 0.004)[3] == pytest.approx(0.003 / 0.005, abs=1e-12)
     # zero rise time: a rectangle
-    assert train.open_fraction(s)[4] == 1.0
-    assert train.open_fraction(s + 0.02)[4] == 0.0
+    assert open_fraction(train, s)[4] == 1.0
+    assert open_fraction(train, s + 0.02)[4] == 0.0
     # the impulse (open time) of each pulse is its on-time, by quadrature of the profile
     t = np.linspace(2.0, 2.4, 400_001)
-    f = train.open_fraction(t[::4])
+    f = open_fraction(train, t[::4])
     quad = np.trapezoid(f, t[::4], axis=0)
     np.testing.assert_allclose(quad, on, atol=2e-6)  # trapezoid over kinks and steps, h = 4e-6 s
     np.testing.assert_allclose(train.open_time(3.0), on, rtol=1e-13, atol=1e-17)
@@ -56,7 +57,7 @@ def test_mean_over_any_interval_matches_quadrature():
     train = PulseTrain.from_commands(cmds)
     for t0, t1 in ((0.0, 0.1), (0.137, 0.2431), (0.05, 0.45), (0.3, 0.3007)):
         t = np.linspace(t0, t1, 20_001)
-        f = train.open_fraction(t)
+        f = open_fraction(train, t)
         quad = np.trapezoid(f, t, axis=0) / (t1 - t0)
         np.testing.assert_allclose(mean_fractions(cmds, t0, t1), quad, atol=1e-4 * 0.1 / (t1 - t0) + 1e-9)
     with pytest.raises(ValueError, match="empty"):
@@ -65,7 +66,7 @@ def test_mean_over_any_interval_matches_quadrature():
 
 def test_pulses_spill_into_the_next_period():
     s = load_scenario(SCENARIOS / "fault_free.yaml")
-    w = World(s)
+    w = World.from_scenario(s)
     on = np.array([0.05, 0, 0, 0, 0, 0, 0, 0.1])
     w.apply(command(0.0, on, delay=0.1, rise=0.0))
     w.advance()
@@ -84,7 +85,7 @@ def test_pulses_spill_into_the_next_period():
 
 def test_impulse_per_thruster_is_thrust_times_on_time():
     s = load_scenario(SCENARIOS / "fault_free.yaml")
-    w = World(s)
+    w = World.from_scenario(s)
     rng = np.random.default_rng(5)
     total_on = np.zeros(8)
     delivered = np.zeros(8)
@@ -104,7 +105,7 @@ def test_impulse_per_thruster_is_thrust_times_on_time():
 
 def test_command_errors_name_the_problem():
     s = load_scenario(SCENARIOS / "fault_free.yaml")
-    w = World(s)
+    w = World.from_scenario(s)
     with pytest.raises(RuntimeError, match="call apply"):
         w.advance()
     with pytest.raises(ValueError, match=r"stamped t=0\.5"):

@@ -16,7 +16,7 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
 @pytest.fixture(scope="module")
 def geometry():
-    return ThrusterGeometry.from_scenario(load_scenario(SCENARIOS / "fault_free.yaml"))
+    return ThrusterGeometry.of(load_scenario(SCENARIOS / "fault_free.yaml").thrusters)
 
 
 def strictly_positive_dependence(A):

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from oracles import absolute_state
 
 from msr_common import rotations
 from msr_common.samples import CommandSample
@@ -27,7 +28,7 @@ def test_initial_truth_is_the_scenario_initial_state():
             "orbit.argument_of_latitude_deg=75.0",
         ],
     )
-    w = World(s)
+    w = World.from_scenario(s)
     assert (w.t_s, w.step_index) == (0.0, 0)
     tr = w.truth()
     ini = s.chaser.initial
@@ -59,7 +60,7 @@ def test_lvlh_aligned_chaser_stays_aligned_on_v_bar_at_rest():
             "chaser.inertia_kgm2=[1800.0, 1800.0, 1800.0]",  # spherical: no gravity-gradient torque
         ],
     )
-    w = World(s)
+    w = World.from_scenario(s)
     for _ in range(1000):
         w.apply(idle_command(w.t_s))
         w.advance()
@@ -72,7 +73,7 @@ def test_lvlh_aligned_chaser_stays_aligned_on_v_bar_at_rest():
 
 def test_runs_are_deterministic():
     s = load_scenario(SCENARIOS / "stuck_open.yaml", overrides=["fault.onset_s=0.3"])
-    worlds = [World(s), World(s)]
+    worlds = [World.from_scenario(s), World.from_scenario(s)]
     rng = np.random.default_rng(2)
     for _ in range(30):
         on = rng.uniform(0, 0.1, 8)
@@ -80,5 +81,5 @@ def test_runs_are_deterministic():
         for w in worlds:
             w.apply(cmd)
             w.advance()
-    np.testing.assert_array_equal(worlds[0].state_vector, worlds[1].state_vector)
+    np.testing.assert_array_equal(absolute_state(worlds[0]), absolute_state(worlds[1]))
     np.testing.assert_array_equal(worlds[0].delivered_fractions, worlds[1].delivered_fractions)

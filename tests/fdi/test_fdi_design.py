@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import control
 import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from msr_common.cw import mean_motion_radps
 from msr_common.scenario import load_scenario
-from msr_fdi_node.design import improved_criterion, improved_design, paper_design, plain_design
+from msr_fdi_node.design import design_inputs, improved_criterion, improved_design, paper_design, plain_design
+from msr_fdi_node.frequency import freqresp_batch
 from msr_fdi_node.model import cw_model, pade_augmentation
 from msr_fdi_node.residual_generator import ResidualGenerator
 
@@ -24,11 +25,12 @@ def scenario():
 
 @pytest.fixture(scope="module")
 def designs(scenario):
-    return {"paper": paper_design(scenario), "improved": improved_design(scenario), "plain": plain_design(scenario)}
+    inputs = design_inputs(scenario)
+    return {"paper": paper_design(inputs), "improved": improved_design(inputs), "plain": plain_design(inputs)}
 
 
 def test_model_and_pade_split(scenario):
-    n = mean_motion_radps(scenario)
+    n = scenario.mean_motion_radps
     assert n == pytest.approx(np.sqrt(4.282837e13 / (3396200.0 + 500000.0) ** 3), rel=1e-12)
     A, B, C = cw_model(n, 2000.0)
     assert A[3, 5] == pytest.approx(2 * n) and A[4, 1] == pytest.approx(-(n**2))
@@ -62,7 +64,7 @@ def test_tustin_images_of_eigenvalues(designs):
 
 
 def test_wanted_eigenvector_distances_independent(scenario, designs):
-    n = mean_motion_radps(scenario)
+    n = scenario.mean_motion_radps
     m, tau0 = scenario.chaser.mass_kg, 0.1
     A0 = np.zeros((9, 9))  # eq. (10) written out by hand
     A0[0, 3] = A0[1, 4] = A0[2, 5] = 1.0
@@ -110,7 +112,7 @@ def test_hinf_norms_against_sweep(designs):
 
 def test_steady_residual_matches_dc_gain(scenario, designs):
     d = designs["paper"]
-    A, B, C = cw_model(mean_motion_radps(scenario), scenario.chaser.mass_kg)
+    A, B, C = cw_model(scenario.mean_motion_radps, scenario.chaser.mass_kg)
     f = np.array([1.0, -0.5, 0.3])  # N, constant fault force, u = 0
     ts = 0.1
     Phi = expm(np.block([[A, np.eye(6)], [np.zeros((6, 12))]]) * ts)
@@ -126,8 +128,8 @@ def test_steady_residual_matches_dc_gain(scenario, designs):
 
 
 def test_improved_beats_paper_on_its_criterion(scenario, designs):
-    j_paper, noise_paper, _ = improved_criterion(scenario, np.array(scenario.fdi.eigenvalues))
-    j_imp, noise_imp, cond = improved_criterion(scenario, designs["improved"].report.assigned)
+    j_paper, noise_paper, _ = improved_criterion(design_inputs(scenario), np.array(scenario.fdi.eigenvalues))
+    j_imp, noise_imp, cond = improved_criterion(design_inputs(scenario), designs["improved"].report.assigned)
     assert j_imp > 1.05 * j_paper
     assert noise_imp <= noise_paper * (1 + 1e-9) and cond <= 1e10
     lam = designs["improved"].report.assigned
@@ -139,3 +141,43 @@ def test_report_text_mentions_non_decoupling(designs):
     text = designs["paper"].report.text()
     assert "NOT reached" in text and "||G_rd||inf" in text
     assert "n/a" in designs["plain"].report.text()
+
+
+def test_tustin_sampling_equals_python_control(designs):
+    """The residual generator (14) sampled at Ts is python-control's Tustin discretisation, bit for bit.
+
+    Tolerance 0: ``control.c2d(..., 'tustin')`` calls ``scipy.signal.cont2discrete`` with the same matrices,
+    so any difference would mean a changed method (e.g. prewarping).
+    """
+    for kind, d in designs.items():
+        expected = control.c2d(control.ss(*d.cont), d.ts_s, "tustin")
+        for got, want in zip(d.disc, (expected.A, expected.B, expected.C, expected.D), strict=True):
+            assert np.array_equal(got, want), kind
+
+
+def test_frequency_responses_equal_python_control(designs):
+    """``frequency.freqresp_batch`` (behind every norm of the report) against python-control's evaluation.
+
+    Both solve (sI - A) X = B by LAPACK's LU per point, so only the order of floating-point sums may
+    differ: max |ours - control| <= 1e-12 times the largest |G| over the sweep (relative to the sweep's
+    peak, not entry by entry: G_rd is exactly 0 at ω = 0, where both give rounding noise ~1e-17).
+    Continuous points s = jω and discrete points z = e^{jωTs}, the error systems (16) and (17) of every
+    design.
+    """
+
+    def same(ours: np.ndarray, sys: control.StateSpace, points: np.ndarray) -> None:
+        theirs = np.moveaxis(sys(points), -1, 0)
+        gap = np.max(np.abs(ours - theirs))
+        assert gap <= 1e-12 * np.max(np.abs(theirs)), gap
+
+    w = np.concatenate([[0.0], np.logspace(-4, 3, 200)])
+    for d in designs.values():
+        H = d.W @ d.C_model
+        for E in (d.Ef, d.Ed):
+            if E is None:
+                continue
+            sys = control.ss(d.A_obs, E, H, np.zeros((3, E.shape[1])))
+            same(freqresp_batch(d.A_obs, E, H, None, 1j * w), sys, 1j * w)
+            sysd = control.c2d(sys, d.ts_s, "tustin")
+            z = np.exp(1j * w[w < np.pi / d.ts_s] * d.ts_s)
+            same(freqresp_batch(sysd.A, sysd.B, sysd.C, sysd.D, z), sysd, z)

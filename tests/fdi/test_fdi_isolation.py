@@ -6,7 +6,7 @@ import numpy as np
 
 from msr_fdi_node.isolation import (
     ConfirmationWindow,
-    DirectionIsolator,
+    DirectionRule,
     SlidingWindow,
     combine_single,
     combine_smallest,
@@ -88,16 +88,16 @@ def test_confirmation_window():
 
 def test_direction_isolation_takes_the_sign_into_account():
     d = np.array([[-0.573576, 0.0, 0.819152], [0.573576, 0.0, -0.819152], [0.0, 1.0, 0.0]]).T * 22.0  # 3 thrusters
-    iso = DirectionIsolator(np.eye(3))
+    iso = DirectionRule(np.eye(3), d, 0.0)
     rates = np.array([0.05, 0.3, 0.2])
     # thruster 1 stuck open: +(1 - u1) thrust along d1; equally "thruster 2 stuck closed" (d2 = -d1),
     # whose expected force u2 * thrust is smaller, so thruster 1 wins
     f = (1 - 0.05) * d[:, 0]
-    idx, cos = iso.isolate(f, np.eye(3), d, rates, 0.0)
+    idx, cos = iso.scores(f, np.eye(3), rates)
     assert idx == 1 and cos[0] > 0.999 and cos[1] < -0.999
     # thruster 3 stuck closed: -u3 thrust along d3
-    idx, _ = iso.isolate(-0.2 * d[:, 2], np.eye(3), d, rates, 0.0)
+    idx, _ = iso.scores(-0.2 * d[:, 2], np.eye(3), rates)
     assert idx == 3
     # thruster 3 idle (u = 0) cannot be stuck closed: force -d3 then has no feasible explanation but open ones
-    idx, _ = iso.isolate(-0.2 * d[:, 2], np.eye(3), d, np.array([0.05, 0.3, 0.0]), 0.0)
+    idx, _ = iso.scores(-0.2 * d[:, 2], np.eye(3), np.array([0.05, 0.3, 0.0]))
     assert idx != 3

@@ -8,11 +8,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fdi_state import snapshot
 
 from msr_common.scenario import load_scenario
 from msr_fdi_node.decision import threshold_from_max, threshold_from_quantile
-from msr_fdi_node.fdi import Fdi, Validity
+from msr_fdi_node.fdi import fdi_from_scenario
 from msr_fdi_node.synthetic import simulate_linear
+from msr_fdi_node.validity import Validity
 
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "stuck_open.yaml"
 
@@ -25,7 +27,7 @@ def _scenario(**fdi):
 @pytest.fixture(scope="module")
 def run():
     sc = _scenario()
-    fdi = Fdi(sc)
+    fdi = fdi_from_scenario(sc)
     d = fdi.design
     return simulate_linear(d.A_model[:6, :6], d.mass_kg, d.thruster_matrix, 400, seed=11)
 
@@ -61,10 +63,10 @@ def _prime(fdi, run, k_end):
     ],
 )
 def test_bad_input_is_flagged_without_state_change(run, case, code):
-    fdi = Fdi(_scenario(), threshold_m=10.0)  # a 1e3 m LIDAR value, if it were used, would declare
-    fdi.arming_s = 5.0
+    fdi = fdi_from_scenario(_scenario(), threshold_m=10.0)  # a 1e3 m LIDAR value, if it were used, would declare
+    fdi.decision.arming_s = 5.0
     _prime(fdi, run, 100)
-    assert not fdi.detected
+    assert not fdi.decision.detected
     nav, cmd = run.navs[100], run.commands[100]
     big = np.array([1e3, 1e3, 1e3])  # a huge residual if it were used
     if case == "nan_lidar":
@@ -87,16 +89,16 @@ def test_bad_input_is_flagged_without_state_change(run, case, code):
         nav, cmd = replace(nav, lidar_position_m=big), None
     elif case == "stale_command":
         nav, cmd = replace(nav, lidar_position_m=big), run.commands[99]
-    before = fdi.snapshot()
+    before = snapshot(fdi)
     st = fdi.step(nav, cmd)
     assert st.validity == int(code)
     assert not st.detected and math.isnan(st.residual_norm)
-    _same(before, fdi.snapshot())
+    _same(before, snapshot(fdi))
 
 
 def test_single_gap_no_false_alarm_and_flagged():
     sc = _scenario(design="paper")
-    fdi = Fdi(sc)
+    fdi = fdi_from_scenario(sc)
     d = fdi.design
     runs = [simulate_linear(d.A_model[:6, :6], d.mass_kg, d.thruster_matrix, 500, seed=s) for s in (21, 22)]
     norms = []
@@ -107,7 +109,7 @@ def test_single_gap_no_false_alarm_and_flagged():
     thr = threshold_from_max(norms, margin=1.5).value
     for r in runs:
         for skip in ([300], [300, 301, 302]):
-            f = Fdi(sc, threshold_m=thr)
+            f = fdi_from_scenario(sc, threshold_m=thr)
             codes = []
             for k, (n, c) in enumerate(zip(r.navs, r.commands, strict=True)):
                 if k in skip:
@@ -135,7 +137,7 @@ def test_threshold_selection_is_reproducible():
 @pytest.mark.parametrize(("design", "isolation"), [("paper", "correlation"), ("improved", "direction")])
 def test_synthetic_closed_loop_stuck_open_is_detected_and_isolated(design, isolation):
     sc = _scenario(design=design, combination="vote", isolation=isolation, confirmation_samples=10)
-    fdi = Fdi(sc)
+    fdi = fdi_from_scenario(sc)
     d = fdi.design
     A = d.A_model[:6, :6]
     free = []
@@ -151,7 +153,7 @@ def test_synthetic_closed_loop_stuck_open_is_detected_and_isolated(design, isola
     onset = 40.0
     for thruster in (3, 6):
         r = simulate_linear(A, d.mass_kg, d.thruster_matrix, 600, seed=7, fault_thruster=thruster, fault_onset_s=onset)
-        f = Fdi(sc, design=d, threshold_m=sel.value)
+        f = fdi_from_scenario(sc, design=d, threshold_m=sel.value)
         statuses = [f.step(n, c) for n, c in zip(r.navs, r.commands, strict=True)]
         last = statuses[-1]
         assert not any(s.detected for s in statuses if s.t_s < onset)

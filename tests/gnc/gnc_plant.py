@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from msr_common import rotations
-from msr_common.cw import cw_discrete, mean_motion_radps
+from msr_common.cw import cw_discrete
 from msr_common.samples import CommandSample, Truth
 from msr_common.scenario import Scenario
 from msr_common.thruster_layout import wrench_matrix
@@ -28,7 +28,7 @@ class SimplePlant:
     def __post_init__(self) -> None:
         s = self.scenario
         self.ts = s.time.control_period_s
-        self.n = mean_motion_radps(s)
+        self.n = s.mean_motion_radps
         self.phi, self.gamma = cw_discrete(self.n, self.ts)
         self.a = wrench_matrix(s.thrusters.thrust_n, s.thrusters.positions_body_m, s.thrusters.directions_body)
         self.mass = s.chaser.mass_kg

@@ -17,7 +17,7 @@ FAULT_FREE = Path(__file__).resolve().parents[2] / "scenarios" / "fault_free.yam
 
 @pytest.fixture(scope="module")
 def allocator() -> ThrusterAllocator:
-    return ThrusterAllocator.from_scenario(load_scenario(FAULT_FREE))
+    return ThrusterAllocator.of(load_scenario(FAULT_FREE).thrusters)
 
 
 def test_matrix_columns_are_thrust_times_direction_and_moment() -> None:

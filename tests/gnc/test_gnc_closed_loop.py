@@ -27,7 +27,7 @@ IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 
 def _run(use_on_times: bool, n_steps: int | None = None) -> dict[str, np.ndarray]:
     s = load_scenario(FAULT_FREE)
-    plant, nav, gnc = SimplePlant(s, use_on_times=use_on_times), NavModel(s, s.seed), Gnc(s, s.seed)
+    plant, nav, gnc = SimplePlant(s, use_on_times=use_on_times), NavModel.from_scenario(s), Gnc.from_scenario(s)
     n_steps = n_steps or s.n_steps
     t, pos, vel, att, rates = [], [], [], [], []
     for _ in range(n_steps):
@@ -79,7 +79,7 @@ def test_gnc_is_deterministic_and_coasts_on_invalid_nav() -> None:
     s = load_scenario(FAULT_FREE)
     a, b = _run(True, 300), _run(True, 300)
     assert np.array_equal(a["rates"], b["rates"]) and np.array_equal(a["pos"], b["pos"])
-    gnc = Gnc(s, s.seed)
+    gnc = Gnc.from_scenario(s)
     nav = NavSample(
         t_s=0.0,
         measurement_t_s=-0.1,

@@ -1,7 +1,9 @@
-"""Estimators: convergence on a CW truth with LIDAR noise and on a rotating body, with latency."""
+"""Estimators: their gains are python-control's steady-state Kalman gains; convergence on a CW truth with
+LIDAR noise and on a rotating body, with latency."""
 
 from __future__ import annotations
 
+import control
 import numpy as np
 import pytest
 
@@ -12,6 +14,44 @@ from msr_gnc_node.estimation import AttitudeEstimator, TranslationEstimator
 N = 8.509e-4
 TS = 0.1
 H_LIDAR = 0.002
+
+
+def _double_integrator_noise(ts: float, psd: float) -> np.ndarray:
+    """The module's tuning, written out: white acceleration of PSD ``psd`` over ``ts`` (position, velocity)."""
+    return psd * np.array([[ts**3 / 3.0, ts**2 / 2.0], [ts**2 / 2.0, ts]])
+
+
+def _assert_kalman_gain(gain: np.ndarray, phi: np.ndarray, c: np.ndarray, q: np.ndarray, r: np.ndarray) -> None:
+    """``gain`` is the filter form of ``control.dlqe``'s steady-state Kalman gain.
+
+    dlqe's Riccati solution P is the prior covariance of the same scipy solver: the filter gain
+    P Cᵀ (C P Cᵀ + R)⁻¹ made from it equals ``gain`` bit for bit. dlqe's own gain is the predictor form
+    L = Φ P Cᵀ (C P Cᵀ + R)⁻¹ = Φ K, computed with a solve instead of an inverse: equal to 1e-14 relative
+    (measured 2.5e-16, float reordering).
+    """
+    lp, p, poles = control.dlqe(phi, np.eye(phi.shape[0]), c, q, r, method="scipy")
+    np.testing.assert_array_equal(p @ c.T @ np.linalg.inv(c @ p @ c.T + r), gain)
+    np.testing.assert_allclose(lp, phi @ gain, rtol=0.0, atol=1e-14 * np.abs(lp).max())
+    assert np.all(np.abs(poles) < 1.0)
+
+
+def test_gains_are_the_steady_state_kalman_gains_of_control_dlqe() -> None:
+    bw_t, bw_a, h_q = 0.4, 1.5, np.deg2rad(0.02)
+    est = TranslationEstimator(N, TS, H_LIDAR, bandwidth_radps=bw_t)
+    sigma2 = H_LIDAR**2 / 3.0
+    q = np.zeros((6, 6))
+    for i in range(3):
+        q[np.ix_([i, i + 3], [i, i + 3])] = _double_integrator_noise(TS, sigma2 * TS * bw_t**4)
+    c = np.hstack([np.eye(3), np.zeros((3, 3))])
+    _assert_kalman_gain(est.gain, cw_discrete(N, TS)[0], c, q, sigma2 * np.eye(3))
+
+    sigma = np.sqrt(2 * h_q**2 / 3)
+    att = AttitudeEstimator(TS, angle_noise_rad=sigma, bandwidth_radps=bw_a)
+    sigma2 = sigma**2
+    gain = np.array([[att.gain_angle], [att.gain_rate]])
+    phi = np.array([[1.0, TS], [0.0, 1.0]])
+    q = _double_integrator_noise(TS, sigma2 * TS * bw_a**4)
+    _assert_kalman_gain(gain, phi, np.array([[1.0, 0.0]]), q, np.array([[sigma2]]))
 
 
 @pytest.mark.parametrize("latency", [0, 1, 3])

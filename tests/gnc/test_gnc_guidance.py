@@ -16,7 +16,8 @@ FAULT_FREE = Path(__file__).resolve().parents[2] / "scenarios" / "fault_free.yam
 
 
 def test_reference_profile_of_the_fault_free_scenario() -> None:
-    g = ApproachGuidance.from_scenario(load_scenario(FAULT_FREE))
+    s = load_scenario(FAULT_FREE)
+    g = ApproachGuidance.of(s.guidance, np.array(s.chaser.initial.position_lvlh_m))
     assert g.distance_m == pytest.approx(19.0)
     assert np.allclose(g.axis, [1.0, 0.0, 0.0])
     # closed form T = ln(v_far / v_near) / k, k = (v_far - v_near) / D: 1900 ln 2 s

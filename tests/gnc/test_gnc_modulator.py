@@ -33,7 +33,7 @@ def test_delay_is_strictly_bounded_varies_and_is_band_limited() -> None:
 
 def test_minimum_on_time_preserves_the_mean_impulse() -> None:
     s = load_scenario(FAULT_FREE)
-    mod = PulseModulator(s, seed=2)
+    mod = PulseModulator(s.thrusters, s.time.control_period_s, seed=2)
     ts, t_min = 0.1, s.thrusters.min_on_time_s
     rng = np.random.default_rng(0)
     n = 5000
@@ -63,7 +63,7 @@ def test_minimum_on_time_preserves_the_mean_impulse() -> None:
 def test_command_fields_rise_times_and_reproducibility() -> None:
     s = load_scenario(FAULT_FREE)
     th = s.thrusters
-    a, b = PulseModulator(s, seed=9), PulseModulator(s, seed=9)
+    a, b = (PulseModulator(s.thrusters, s.time.control_period_s, seed=9) for _ in range(2))
     u = np.linspace(0.0, 1.0, 8)
     rise = []
     for k in range(2000):

@@ -32,7 +32,7 @@ def _truth(t: float) -> Truth:
 
 def test_lidar_and_quaternion_noise_within_bounds_and_filling_them() -> None:
     s = load_scenario(FAULT_FREE)
-    nav = NavModel(s, seed=7)
+    nav = NavModel.from_scenario(s, seed=7)
     h = s.nav.lidar_noise_m
     hq = np.deg2rad(s.nav.quaternion_noise_deg)
     err, eq_c, eq_t = [], [], []
@@ -57,7 +57,7 @@ def test_lidar_and_quaternion_noise_within_bounds_and_filling_them() -> None:
 @pytest.mark.parametrize("latency_s", [0.0, 0.1, 0.3])
 def test_sample_at_tk_measures_truth_at_tk_minus_latency(latency_s: float) -> None:
     s = load_scenario(FAULT_FREE, overrides=[f"nav.latency_s={latency_s}", "nav.lidar_noise_m=0.0"])
-    nav = NavModel(s, seed=1)
+    nav = NavModel.from_scenario(s, seed=1)
     n_lat = round(latency_s / 0.1)
     for k in range(20):
         t = k * 0.1
@@ -76,7 +76,7 @@ def test_sample_at_tk_measures_truth_at_tk_minus_latency(latency_s: float) -> No
 
 def test_reproducible_from_seed_and_streams_independent() -> None:
     s = load_scenario(FAULT_FREE)
-    a, b, c = NavModel(s, 3), NavModel(s, 3), NavModel(s, 4)
+    a, b, c = NavModel.from_scenario(s, 3), NavModel.from_scenario(s, 3), NavModel.from_scenario(s, 4)
     sa, sb, sc = [], [], []
     for k in range(50):
         tr = _truth(k * 0.1)
@@ -89,7 +89,7 @@ def test_reproducible_from_seed_and_streams_independent() -> None:
     assert not np.array_equal(sa[-1].lidar_position_m, sc[-1].lidar_position_m)
     # the LIDAR noise is exactly the "nav.lidar" stream, whatever the quaternion noise setting
     s_q = load_scenario(FAULT_FREE, overrides=["nav.quaternion_noise_deg=0.5"])
-    d = NavModel(s_q, 3)
+    d = NavModel.from_scenario(s_q, 3)
     sd = [d.sample(_truth(k * 0.1)) for k in range(50)]
     ref = stream(3, "nav.lidar")
     h = s.nav.lidar_noise_m
@@ -101,7 +101,7 @@ def test_reproducible_from_seed_and_streams_independent() -> None:
 
 
 def test_time_must_increase() -> None:
-    nav = NavModel(load_scenario(FAULT_FREE), 1)
+    nav = NavModel.from_scenario(load_scenario(FAULT_FREE), 1)
     nav.sample(_truth(0.0))
     with pytest.raises(ValueError, match="does not follow"):
         nav.sample(_truth(0.0))

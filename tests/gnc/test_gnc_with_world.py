@@ -23,7 +23,7 @@ FAULT_FREE = Path(__file__).resolve().parents[2] / "scenarios" / "fault_free.yam
 
 def test_fault_free_approach_on_the_world_dynamics() -> None:
     s = load_scenario(FAULT_FREE)
-    w, nav, gnc = world.World(s), NavModel(s, s.seed), Gnc(s, s.seed)
+    w, nav, gnc = world.World.from_scenario(s), NavModel.from_scenario(s), Gnc.from_scenario(s)
     t_cap = gnc.guidance.capture_time_s
     worst_pos, worst_att, at_capture = np.zeros(3), 0.0, None
     for _ in range(s.n_steps):

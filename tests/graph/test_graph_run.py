@@ -146,9 +146,9 @@ def test_inprocess_fast_path_gives_the_graphs_fdi_statuses_bit_for_bit(reference
     from rclpy.serialization import deserialize_message
 
     from msr_common.scenario import load_scenario
-    from msr_fdi_node.node import status_to_msg
     from msr_interfaces.msg import FdiStatus
     from msr_orchestrator.studies.fast_path import run_inprocess
+    from msr_ros.convert import status_to_msg
 
     recorded = _raw_by_topic(Path(reference_run.json["bag"]))[topics.FDI_STATUS]
     graph = [_status_bits(deserialize_message(raw, FdiStatus)) for raw in recorded]
@@ -157,7 +157,7 @@ def test_inprocess_fast_path_gives_the_graphs_fdi_statuses_bit_for_bit(reference
     assert len(mine) == len(graph) == 14001
     mismatches = [k for k, (a, b) in enumerate(zip(mine, graph, strict=True)) if a != b]
     assert mismatches == []
-    assert fast.result() == reference_run.json["fdi"]
+    assert fast.fdi_result().as_dict() == reference_run.json["fdi"]
     assert reference_run.json["final_relative_position_m"] == list(fast.flight.position_lvlh_m[-1])
 
 

@@ -10,7 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from msr_orchestrator.graph.launch import node_processes
+from msr_orchestrator.graph.processes import node_processes
 from msr_orchestrator.graph.shm_cleanup import fast_dds_files, lock_is_free, segment_of
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -20,7 +20,7 @@ from hardening_helpers import current_step, leftovers, node_pid, start_msr, wait
 
 from msr_common import topics
 from msr_orchestrator.bag.reader import PartialBagWarning, check, raw_messages
-from msr_orchestrator.graph.launch import MODULES, node_processes
+from msr_orchestrator.graph.processes import MODULES, node_processes
 
 pytestmark = pytest.mark.graph
 

@@ -395,8 +395,8 @@ def exercise(s: Scenario, max_steps: int = 25) -> None:
 
 
 def _exercise(short: Scenario, steps: int, latency_steps: int) -> None:
-    from msr_fdi_node.design import plain_design
-    from msr_fdi_node.fdi import Fdi
+    from msr_fdi_node.design import design_inputs, plain_design
+    from msr_fdi_node.fdi import fdi_from_scenario
     from msr_orchestrator.studies.fast_path import fly, replay_fdi
 
     flight = fly(short)
@@ -405,17 +405,17 @@ def _exercise(short: Scenario, steps: int, latency_steps: int) -> None:
         assert np.all(np.isfinite(a)), f"{name} of the flight is not finite: {a}"
     rates = flight.open_rates
     assert np.all(np.isfinite(rates)) and rates.min() >= 0 and rates.max() <= 1 + 1e-12, rates
-    run = replay_fdi(flight, Fdi(short))
+    run = replay_fdi(flight, fdi_from_scenario(short))
     valid = [x for x in run.statuses if x.validity in (0, 4)]
     assert len(valid) == steps + 1 - latency_steps, [x.validity for x in run.statuses]
     assert all(np.all(np.isfinite(x.residual)) for x in valid)
-    plain_design(short)
+    plain_design(design_inputs(short))
 
 
 # --------------------------------------------------------------------------- processes
 def nodes_under(folder: Path) -> list[int]:
     """Pids of project node processes (``graph.node_processes``) whose command line mentions ``folder``."""
-    from msr_orchestrator.graph.launch import node_processes
+    from msr_orchestrator.graph.processes import node_processes
 
     out = []
     for pid in node_processes():

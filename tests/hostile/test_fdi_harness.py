@@ -28,13 +28,16 @@ from rosgraph_msgs.msg import Clock
 from msr_common import topics
 from msr_common.samples import CommandSample, NavSample
 from msr_common.scenario import load_scenario
-from msr_fdi_node.fdi import Fdi, Validity
+from msr_common.wire import command_sample, nav_sample, to_ns
+from msr_fdi_node.fdi import fdi_from_scenario
+from msr_fdi_node.validity import Validity
 from msr_interfaces.msg import FdiStatus, NavSolution, ThrusterCommand
 from msr_orchestrator.graph.domain import DomainLease
-from msr_orchestrator.graph.launch import GraphRun, node_processes
+from msr_orchestrator.graph.launch import GraphRun
+from msr_orchestrator.graph.processes import node_processes
 from msr_orchestrator.studies.fast_path import fly
 from msr_ros import qos
-from msr_ros.convert import command_from_msg, command_to_msgs, nav_from_msg, nav_to_msg, stamp, to_ns
+from msr_ros.convert import command_to_msgs, nav_to_msg, stamp
 from msr_ros.environment import LOCALHOST_ENV
 
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "fault_free.yaml"
@@ -169,12 +172,12 @@ class Harness:
 
 def reference_residuals(scenario, published: list[Nav]) -> list[np.ndarray]:
     """The pure core fed only the accepted samples, in order, through the message conversions."""
-    fdi = Fdi(scenario)
+    fdi = fdi_from_scenario(scenario)
     out = []
     for nav in published:
         if nav.expect in (Validity.VALID, Validity.MISSING_PREVIOUS):
-            wire = nav_from_msg(nav_to_msg(nav.sample))
-            cmd = command_from_msg(command_to_msgs(nav.accepted_command)[0])
+            wire = nav_sample(nav_to_msg(nav.sample))
+            cmd = command_sample(command_to_msgs(nav.accepted_command)[0])
             status = fdi.step(wire, cmd)
             assert status.validity == nav.expect, (nav.sample.t_s, status.validity)
             out.append(status.residual)
@@ -196,7 +199,7 @@ def test_the_fdi_node_rejects_bad_samples_by_code_and_its_state_is_unharmed(tmp_
     monkeypatch.setenv("ROS_DOMAIN_ID", str(lease.domain_id))
     harness: Harness | None = None
     try:
-        graph.start(lease.domain_id)
+        graph.start(lease)
         fdi_proc = graph.procs[topics.FDI]
 
         def alive() -> None:

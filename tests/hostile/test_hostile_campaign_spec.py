@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from msr_common.scenario import ScenarioError, load_scenario, parse_override
-from msr_orchestrator.studies.campaign import MAX_RUNS, CampaignError, CampaignSpec, enumerate_runs, load_spec
+from msr_orchestrator.studies.campaign.spec import MAX_RUNS, CampaignError, CampaignSpec, enumerate_runs, load_spec
 
 HYPOTHESIS = settings(
     max_examples=200,

@@ -28,7 +28,7 @@ from msr_ros.msgdefs import schema_text, type_hash
 MODULES = {
     "msr-run": "msr_orchestrator.graph.run",
     "msr-replay": "msr_orchestrator.graph.replay",
-    "msr-campaign": "msr_orchestrator.studies.campaign",
+    "msr-campaign": "msr_orchestrator.studies.campaign.runner",
     "msr-table1": "msr_orchestrator.studies.table1",
     "msr-bench": "msr_orchestrator.studies.bench",
     "msr-fdi-design": "msr_fdi_node.design_table",
@@ -196,7 +196,8 @@ def _tripwires(monkeypatch: pytest.MonkeyPatch) -> None:
         raise AssertionError("a bad argument reached the code that starts processes")
 
     from msr_orchestrator.graph import launch as graph
-    from msr_orchestrator.studies import campaign, table1
+    from msr_orchestrator.studies import table1
+    from msr_orchestrator.studies.campaign import engines as campaign
 
     monkeypatch.setattr(graph.GraphRun, "start", tripwire)
     monkeypatch.setattr(campaign.LocalEngine, "__init__", tripwire)

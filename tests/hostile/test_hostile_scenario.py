@@ -43,7 +43,7 @@ from msr_common.scenario import (
     scenario_from_mapping,
     scenario_to_mapping,
 )
-from msr_orchestrator.studies.campaign import CampaignSpec
+from msr_orchestrator.studies.campaign.spec import CampaignSpec
 
 HYPOTHESIS = settings(
     max_examples=200,

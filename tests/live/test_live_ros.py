@@ -19,7 +19,7 @@ import websockets
 from live_producer import STEP_NS, T0_NS, Lines, running_producer, status_for, step_of, stop_process
 from rclpy.serialization import deserialize_message
 
-from msr_common import topics
+from msr_common import topics, wire
 from msr_interfaces.msg import FdiStatus
 from msr_orchestrator.graph.domain import DomainLease, leased_domains
 from msr_ros.msgdefs import schema_text
@@ -77,7 +77,7 @@ def test_dashboard_once_prints_the_producers_numbers(producer: int, tmp_path: Pa
     assert "thruster 3 stuck_at 0.5, 1000.0–1060.0 s: ACTIVE" in out
     sim = float(re.search(r"sim time\s+([\d.]+) s", out).group(1))
     norm = float(re.search(r"‖r‖ ([\d.]+) m", out).group(1))
-    k = round((sim * 1e9 - T0_NS) / STEP_NS)
+    k = round((wire.to_ns(sim) - T0_NS) / STEP_NS)
     assert norm in {round(status_for(j).residual_norm, 4) for j in (k - 1, k)}  # the last status, at most a step behind
     rtf = float(re.search(r"real-time factor\s+([\d.]+)×", out).group(1))
     assert 1.5 <= rtf <= 2.05  # 0.1 s of sim time every 50 ms of wall time, less the producer's own work

@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from msr_common import topics
+from msr_common import topics, wire
 from msr_orchestrator.bag.reader import messages
 from msr_orchestrator.report.cli import main
-from msr_orchestrator.studies import campaign
+from msr_orchestrator.studies.campaign import runner as campaign
 from msr_orchestrator.studies.table1 import PAPER_DETECTION_S, PAPER_ISOLATION_S
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -106,7 +106,7 @@ def test_bag_report_figures_and_numbers_match_the_run(run_dir: Path, tmp_path: P
     # and the same numbers straight from the FdiStatus messages, without the report's reader
     t, norm, armed, detected, isolated = [], [], [], [], []
     for _, t_ns, msg in messages(run_dir / "bag", [topics.FDI_STATUS]):
-        t.append(t_ns / 1e9)
+        t.append(wire.to_s(t_ns))
         norm.append(msg.residual_norm)
         armed.append(msg.armed)
         detected.append(msg.detected)

@@ -1,9 +1,9 @@
-"""Readable (slow) equations of motion of the world, for validating :mod:`msr_dynamics_node.world`.
+"""Test oracles of the dynamics: readable (slow) equations of motion and the instantaneous pulse profile.
 
-Built only from :mod:`msr_dynamics_node.environment` and :mod:`msr_common.rotations`, on the
-absolute state ``y`` (19,) = (r_t, v_t, r_c, v_c, q_inertial_body, ω_body), inertial frame,
-m, m/s, scalar-last quaternion, rad/s. The tests integrate it with ``scipy.integrate.solve_ivp``
-and compare with the fixed-step World.
+:class:`ReferenceModel` is built only from :mod:`msr_dynamics_node.environment` and
+:mod:`msr_common.rotations`, on the absolute state ``y`` (19,) = (r_t, v_t, r_c, v_c,
+q_inertial_body, ω_body), inertial frame, m, m/s, scalar-last quaternion, rad/s. The tests
+integrate it with ``scipy.integrate.solve_ivp`` and compare with the fixed-step World.
 """
 
 from __future__ import annotations
@@ -14,6 +14,8 @@ from numpy.typing import NDArray
 from msr_common import rotations
 from msr_common.scenario import Scenario
 from msr_dynamics_node.environment import BallisticCoefficients, MarsEnvironment, gravity_gradient_torque
+from msr_dynamics_node.pulses import PulseTrain
+from msr_dynamics_node.world import World
 
 Array = NDArray[np.float64]
 
@@ -30,7 +32,7 @@ class ReferenceModel:
     """
 
     def __init__(self, scenario: Scenario, gravity_gradient: bool = True) -> None:
-        self.env = MarsEnvironment(scenario)
+        self.env = MarsEnvironment.of(scenario.mars, scenario.perturbations)
         self.target = BallisticCoefficients.of(scenario.target)
         self.chaser = BallisticCoefficients.of(scenario.chaser)
         self.mass_kg = scenario.chaser.mass_kg
@@ -57,3 +59,28 @@ class ReferenceModel:
         """Absolute state (19,) from the World's stacked state (19,) (chaser as offset from target)."""
         s = np.asarray(s, dtype=float)
         return np.concatenate((s[0:6], s[0:3] + s[6:9], s[3:6] + s[9:12], s[12:19]))
+
+
+def absolute_state(world: World) -> Array:
+    """The world's absolute state (19,) at ``t_k``, as :meth:`ReferenceModel.from_world_state` orders it."""
+    i = world.inertial_state()
+    return np.concatenate(
+        (
+            i.target_position_m,
+            i.target_velocity_mps,
+            i.chaser_position_m,
+            i.chaser_velocity_mps,
+            i.q_inertial_body,
+            i.rate_body_radps,
+        )
+    )
+
+
+def open_fraction(train: PulseTrain, t_s: Array | float) -> Array:
+    """Instantaneous open fraction (..., 8) of ``train`` at times ``t_s`` (...), summed over its commands."""
+    x = np.asarray(t_s, dtype=float)[..., None, None] - train.start_s
+    rise_safe = np.where(train.rise_s > 0, train.rise_s, 1.0)
+    with np.errstate(invalid="ignore"):
+        ramp = (np.clip(x, 0.0, train.rise_s) - np.clip(x - train.on_s, 0.0, train.rise_s)) / rise_safe
+    step = ((x >= 0.0) & (x < train.on_s)).astype(float)
+    return np.where(train.rise_s > 0, ramp, step).sum(axis=-2)

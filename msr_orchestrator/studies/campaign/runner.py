@@ -1,0 +1,204 @@
+"""``msr-campaign SPEC.yaml --out DIR``: many fault scenarios on the in-process fast path.
+
+The spec enumerates thrusters x fault types x onsets x seeds, plus fault-free runs, over a base
+scenario. Each run flies the scenario with the graph's cores (:mod:`msr_orchestrator.studies.fast_path`)
+and writes one row to ``DIR/results.csv`` as soon as it ends, so an interrupted campaign
+continues where it stopped; a run that raises is recorded as failed with its error and does not
+stop the others. ``DIR/spec.yaml`` and ``DIR/version.txt`` keep what produced the table, and
+``DIR/aggregates.md`` the detection, false-alarm and isolation statistics.
+
+``--engine local`` (default) runs a process pool on this machine; ``--engine dask`` sends the same
+runs to a dask.distributed cluster, a LocalCluster on 127.0.0.1 unless ``--scheduler`` names one.
+
+Exit codes: 0 done (failed runs included, they are in the table), 2 an invalid spec or argument,
+128 + the signal when stopped by SIGINT, SIGTERM or SIGHUP (130, 143, 129; the finished rows are kept).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import signal
+import sys
+import time
+from importlib.metadata import version
+from pathlib import Path
+from typing import Any
+
+from msr_common.cli_args import Parser, existing_file, output_dir, workers
+from msr_common.lifecycle import STOP_SIGNALS
+from msr_common.scenario import ScenarioError, load_scenario
+from msr_orchestrator.studies.campaign.aggregates import aggregates_markdown
+from msr_orchestrator.studies.campaign.engines import DaskEngine, Engine, LocalEngine
+from msr_orchestrator.studies.campaign.spec import CampaignError, enumerate_runs, load_spec
+
+COLUMNS = [
+    "run_id",
+    "status",
+    "error",
+    "seed",
+    "thruster",
+    "fault_type",
+    "value",
+    "onset_s",
+    "duration_s",
+    "detected",
+    "detection_time_s",
+    "isolated_thruster",
+    "correct",
+    "isolation_time_s",
+    "false_alarm",
+    "max_fault_free_norm",
+    "max_fault_norm",
+    "threshold",
+    "sim_s",
+    "wall_s",
+]
+"""``max_fault_free_norm`` (armed, before the onset) and ``max_fault_norm`` (armed, while the fault
+is active) let any other threshold be evaluated from the rows: a threshold sweep without rerunning."""
+
+
+def read_done(results: Path) -> dict[str, dict[str, str]]:
+    """The rows of ``results`` by run id; none when the campaign has not started."""
+    if not results.exists():
+        return {}
+    with results.open(newline="") as f:
+        return {r["run_id"]: r for r in csv.DictReader(f)}
+
+
+class _Progress:
+    def __init__(self, total: int, already: int) -> None:
+        self.total, self.done, self.t0, self.start_done = total, already, time.monotonic(), already
+
+    def tick(self, failed: int) -> None:
+        self.done += 1
+        rate = (self.done - self.start_done) / max(time.monotonic() - self.t0, 1e-9)
+        eta = (self.total - self.done) / rate if rate > 0 else float("inf")
+        bar = "#" * int(30 * self.done / self.total)
+        print(
+            f"\r[{bar:<30}] {self.done}/{self.total} runs, {rate * 60:.1f} runs/min, ETA {eta:.0f} s"
+            f"{f', {failed} failed' if failed else ''}",
+            end="",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
+def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local", scheduler: str | None = None) -> int:
+    """Run (or resume) the campaign of ``spec_path`` into ``out``; the exit code (0, or 128 + the stop signal).
+
+    Raises :class:`CampaignError` for an invalid spec or run, or an ``out`` that holds another campaign.
+    """
+    spec, base = load_spec(spec_path)
+    runs = enumerate_runs(spec)
+    for run in runs:  # every run validates before the first one starts
+        try:
+            load_scenario(base, overrides=list(run.overrides), seed=run.seed)
+        except ScenarioError as err:
+            raise CampaignError(f"{spec_path}: run {run.run_id}: {err}") from None
+    out.mkdir(parents=True, exist_ok=True)
+    spec_text = spec_path.read_text()
+    stored = out / "spec.yaml"
+    if stored.exists() and stored.read_text() != spec_text:
+        raise CampaignError(f"{out}: holds a campaign of another spec; choose another --out")
+    stored.write_text(spec_text)
+    (out / "version.txt").write_text(f"msr-fdi-emulator {version('msr-fdi-emulator')}\n")
+    results = out / "results.csv"
+    if results.exists():
+        with results.open(newline="") as f:
+            header = next(csv.reader(f), [])
+        if header != COLUMNS:
+            raise CampaignError(
+                f"{results}: written by another version of msr-campaign (columns differ); choose another --out"
+            )
+    done = read_done(results)
+    todo = [r for r in runs if r.run_id not in done]
+    progress = _Progress(len(runs), len(runs) - len(todo))
+    failed = sum(1 for r in done.values() if r["status"] != "ok")
+    new_file = not results.exists()
+    interrupted = 0  # the stop signal received, 0 none
+
+    def _interrupt(signum: int, _frame: object) -> None:
+        nonlocal interrupted
+        interrupted = signum
+
+    previous = {s: signal.signal(s, _interrupt) for s in STOP_SIGNALS}
+    pool: Engine = LocalEngine(workers) if engine == "local" else DaskEngine(workers, scheduler)
+    try:
+        with results.open("a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=COLUMNS)
+            if new_file:
+                writer.writeheader()
+            queue = iter(todo)
+            pending: list[Any] = []
+            while not interrupted:
+                while len(pending) < 2 * workers and (nxt := next(queue, None)) is not None:
+                    pending.append(pool.submit(base, nxt))
+                if not pending:
+                    break
+                ready = [a for a in pending if pool.done(a)]
+                if not ready:
+                    time.sleep(0.05)
+                    continue
+                for a in ready:
+                    pending.remove(a)
+                    row = pool.result(a)
+                    writer.writerow({k: row.get(k) for k in COLUMNS})
+                    f.flush()
+                    failed += row["status"] != "ok"
+                    progress.tick(failed)
+    finally:
+        pool.close()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    print(file=sys.stderr)
+    rows = list(read_done(results).values())
+    (out / "aggregates.md").write_text(aggregates_markdown(rows, len(runs)))
+    if interrupted:
+        print(
+            f"msr-campaign: interrupted; {len(rows)}/{len(runs)} runs are in {results}; "
+            "run the same command again to finish",
+            file=sys.stderr,
+        )
+        return 128 + interrupted
+    print(aggregates_markdown(rows, len(runs)))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = Parser(prog="msr-campaign", description=__doc__.split("\n")[0])
+    p.add_argument("spec", type=existing_file, help="campaign spec YAML (see scenarios/campaigns/)")
+    p.add_argument("--out", type=output_dir, required=True, help="campaign folder (resumed when it exists)")
+    p.add_argument(
+        "--engine",
+        choices=["local", "dask"],
+        default="local",
+        help="local: a process pool on this machine; dask: a dask.distributed cluster",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="dask scheduler address (default: a LocalCluster on 127.0.0.1 with --workers workers)",
+    )
+    p.add_argument("--workers", type=workers, default=2, help="worker processes (default 2)")
+    p.add_argument("--list", action="store_true", help="print the run ids and exit")
+    args = p.parse_args(argv)
+    try:
+        if args.list:
+            spec, _ = load_spec(args.spec)
+            print(json.dumps([r.run_id for r in enumerate_runs(spec)], indent=0))
+            return 0
+        if args.scheduler and args.engine != "dask":
+            raise CampaignError("--scheduler needs --engine dask")
+        return run_campaign(args.spec, args.out, args.workers, args.engine, args.scheduler)
+    except CampaignError as err:
+        print(f"msr-campaign: {err}", file=sys.stderr)
+        return 2
+
+
+def cli() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    cli()
