@@ -30,6 +30,7 @@ from msr_common.progress import Progress, read_progress
 from msr_common.scenario import Scenario, dump_yaml, scenario_to_mapping
 from msr_orchestrator.graph.domain import DomainLease
 from msr_orchestrator.graph.processes import MODULES, describe, domain_speakers, orphaned_nodes
+from msr_orchestrator.graph.run_folder import RunFolder
 from msr_orchestrator.graph.shm_cleanup import CleanupReport, ShmTracker
 from msr_ros.environment import ros_environment
 
@@ -87,23 +88,9 @@ class GraphRun:
     _shm_observed_at: float = -1.0
 
     @property
-    def bag_dir(self) -> Path:
-        return self.run_dir / "bag"
-
-    @property
-    def params_file(self) -> Path:
-        return self.run_dir / "params.yaml"
-
-    @property
-    def progress_file(self) -> Path:
-        return self.run_dir / "progress.txt"
-
-    def log_file(self, node: str) -> Path:
-        return self.run_dir / "logs" / f"{node}.log"
-
-    @property
-    def shm_file(self) -> Path:
-        return self.run_dir / "logs" / "shm.json"
+    def folder(self) -> RunFolder:
+        """Where the run's files go (parameters, logs, progress, the bag)."""
+        return RunFolder(self.run_dir)
 
     def write_params(self) -> None:
         """The run's ROS parameter file: the scenario for every node, plus per-node run settings."""
@@ -111,22 +98,22 @@ class GraphRun:
         common["run.nodes"] = list(self.nodes)
         doc: dict[str, Any] = {"/**": {"ros__parameters": common}}
         per_node: dict[str, dict[str, Any]] = {
-            self.driver: {"run.speed": float(self.speed), "run.progress_file": str(self.progress_file)},
-            topics.RECORDER: {"run.bag": str(self.bag_dir), "run.compression": self.compression},
+            self.driver: {"run.speed": float(self.speed), "run.progress_file": str(self.folder.progress_file)},
+            topics.RECORDER: {"run.bag": str(self.folder.bag_dir), "run.compression": self.compression},
         }
         for node in self.nodes:
             params = {"use_sim_time": node != self.driver}
             params.update(per_node.get(node, {}))
             params.update(self.extra_params.get(node, {}))
             doc[f"/{node}"] = {"ros__parameters": params}
-        self.params_file.write_text(dump_yaml(doc))
+        self.folder.params_file.write_text(dump_yaml(doc))
 
     def read_progress(self) -> Progress | None:
-        return read_progress(self.progress_file)
+        return read_progress(self.folder.progress_file)
 
     def log_tail(self, node: str, lines: int = 15) -> str:
         try:
-            return "\n".join(self.log_file(node).read_text(errors="replace").splitlines()[-lines:])
+            return "\n".join(self.folder.log_file(node).read_text(errors="replace").splitlines()[-lines:])
         except OSError:
             return ""
 
@@ -138,11 +125,11 @@ class GraphRun:
         strangers = domain_speakers(domain_id)
         if strangers:
             raise ForeignNodesError(domain_id, [describe(p) for p in strangers])
-        (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
+        self.folder.logs_dir.mkdir(parents=True, exist_ok=True)
         self.write_params()
-        self.progress_file.unlink(missing_ok=True)
+        self.folder.progress_file.unlink(missing_ok=True)
         # what a live view needs to join this run (msr-dashboard --domain-id N)
-        (self.run_dir / "ros_domain_id").write_text(f"{domain_id}\n")
+        self.folder.domain_file.write_text(f"{domain_id}\n")
         print(f"{self.run_dir}: nodes on ROS_DOMAIN_ID={domain_id} (loopback only)", file=sys.stderr, flush=True)
         env = ros_environment(domain_id)
         env[PARENT_PID_ENV] = str(os.getpid())
@@ -151,7 +138,7 @@ class GraphRun:
         for node in order:
             if node not in self.nodes:
                 continue
-            log = open(self.log_file(node), "wb")  # the child keeps its own descriptor
+            log = open(self.folder.log_file(node), "wb")  # the child keeps its own descriptor
             self.procs[node] = subprocess.Popen(
                 [
                     sys.executable,
@@ -161,7 +148,7 @@ class GraphRun:
                     "-r",
                     f"__node:={node}",
                     "--params-file",
-                    str(self.params_file),
+                    str(self.folder.params_file),
                 ],
                 stdout=log,
                 stderr=subprocess.STDOUT,
@@ -248,7 +235,7 @@ class GraphRun:
             why = f"killed by {signal.Signals(-rc).name}"
         if node == topics.RECORDER and rc < 0:
             why += (
-                f"; the bag {self.bag_dir} was not closed: it lacks its summary, "
+                f"; the bag {self.folder.bag_dir} was not closed: it lacks its summary, "
                 "reading it recovers the messages of its complete chunks"
             )
         if node == topics.RECORDER and rc != 0:
@@ -290,7 +277,7 @@ class GraphRun:
             "left": self.shm_report.left,
         }
         with contextlib.suppress(OSError):  # a diagnostic: not worth failing a run whose disk is full
-            self.shm_file.write_text(json.dumps(report, indent=1) + "\n")
+            self.folder.shm_file.write_text(json.dumps(report, indent=1) + "\n")
 
     def run(self, on_progress: Any = None) -> Progress:
         """Start, watch and stop; the domain id is leased for the run's duration."""

@@ -134,10 +134,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"msr-replay: played {sum(counts.values())} messages of {bag}")
         return 0
     res = {
-        "bag": str(graph.bag_dir),
+        "bag": str(folder.bag_dir),
         "source_bag": str(bag),
         "params": args.params,
-        **run_result(scenario, graph.bag_dir),
+        **run_result(scenario, folder.bag_dir),
     }
     folder.finish(res, args.json, _human)
     return 0

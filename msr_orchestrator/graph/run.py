@@ -142,10 +142,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nmsr-run: run failed: {err}", file=sys.stderr)
         if err.log_tail:
             print(f"--- last log lines of {err.node} ---\n{err.log_tail}", file=sys.stderr)
-        print(f"msr-run: what was recorded is in {graph.bag_dir}", file=sys.stderr)
+        print(f"msr-run: what was recorded is in {folder.bag_dir}", file=sys.stderr)
         return 1
     except RunInterruptedError as err:
-        print(f"\nmsr-run: {err}; nodes stopped, what was recorded is in {graph.bag_dir}", file=sys.stderr)
+        print(f"\nmsr-run: {err}; nodes stopped, what was recorded is in {folder.bag_dir}", file=sys.stderr)
         return 128 + err.signum
     if not args.json and sys.stderr.isatty():
         print(file=sys.stderr)
@@ -161,12 +161,12 @@ def main(argv: list[str] | None = None) -> int:
     sim_s = prog.step * scenario.time.control_period_s
     stepping = max(prog.wall_now - prog.wall_start, 1e-9)
     try:
-        counts = topic_counts(graph.bag_dir)
+        counts = topic_counts(folder.bag_dir)
         res: dict[str, Any] = {
             "scenario": scenario.name,
             "seed": scenario.seed,
-            "bag": str(graph.bag_dir),
-            **run_result(scenario, graph.bag_dir),
+            "bag": str(folder.bag_dir),
+            **run_result(scenario, folder.bag_dir),
             "wall_s": wall_s,
             "sim_s": sim_s,
             "real_time_factor": sim_s / stepping,

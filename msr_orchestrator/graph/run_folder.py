@@ -1,7 +1,7 @@
-"""The run folder of ``msr-run`` and ``msr-replay``: one run's files under one root.
+"""The run folder of ``msr-run`` and ``msr-replay`` (and of any graph run): one run's files under one root.
 
 DIR/scenario.yaml   the scenario as run (defaults filled in, overrides applied); written at creation
-DIR/params.yaml, DIR/ros_domain_id, DIR/progress.txt, DIR/logs/, DIR/bag/
+DIR/params.yaml, DIR/ros_domain_id, DIR/progress.txt, DIR/logs/<node>.log, DIR/logs/shm.json, DIR/bag/
                     written by :class:`~msr_orchestrator.graph.launch.GraphRun` while the graph runs
 DIR/result.json     what the run gave (:func:`~msr_orchestrator.graph.summary.run_result` and what the
                     command adds); written when it ends well
@@ -40,6 +40,37 @@ class RunFolder:
     @property
     def result_file(self) -> Path:
         return self.path / "result.json"
+
+    @property
+    def params_file(self) -> Path:
+        """The ROS parameter file of every node of the run."""
+        return self.path / "params.yaml"
+
+    @property
+    def domain_file(self) -> Path:
+        """The run's ROS_DOMAIN_ID, for the live views to join."""
+        return self.path / "ros_domain_id"
+
+    @property
+    def progress_file(self) -> Path:
+        """Step and wall times the node owning sim time writes, and the launcher watches."""
+        return self.path / "progress.txt"
+
+    @property
+    def bag_dir(self) -> Path:
+        return self.path / "bag"
+
+    @property
+    def logs_dir(self) -> Path:
+        return self.path / "logs"
+
+    def log_file(self, node: str) -> Path:
+        return self.logs_dir / f"{node}.log"
+
+    @property
+    def shm_file(self) -> Path:
+        """The Fast DDS shared-memory files the nodes used and those removed (:mod:`.shm_cleanup`)."""
+        return self.logs_dir / "shm.json"
 
     @classmethod
     def create(cls, path: Path, scenario: Scenario) -> RunFolder:

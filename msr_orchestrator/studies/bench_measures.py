@@ -52,7 +52,7 @@ def graph_rtf(scenario_path: Path, overrides: list[str], bare: bool, work: Path)
         "rtf": sim / stepping,
         "total_wall_s": wall,
         "ms_per_step": 1e3 * stepping / max(prog.step, 1),
-        "bag": str(g.bag_dir),
+        "bag": str(g.folder.bag_dir),
     }
 
 

@@ -56,7 +56,7 @@ def _params_file(tmp_path: Path, scenario: Scenario) -> Path:
     """The parameter file msr-run writes for a run of the FDI node alone."""
     graph = GraphRun(scenario, tmp_path, nodes=(NODE,))
     graph.write_params()
-    return graph.params_file
+    return graph.folder.params_file
 
 
 def _start(params_file: Path, lease: DomainLease) -> tuple[subprocess.Popen[bytes], Path]:

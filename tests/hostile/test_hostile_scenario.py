@@ -346,7 +346,7 @@ def test_scenario_strings_survive_the_ros_parameter_file(
         monkeypatch.setenv(key, value)
     context = rclpy.Context()
     rclpy.init(
-        args=["--ros-args", "-r", f"__node:={topics.FDI}", "--params-file", str(graph.params_file)],
+        args=["--ros-args", "-r", f"__node:={topics.FDI}", "--params-file", str(graph.folder.params_file)],
         context=context,
         domain_id=lease.domain_id,
     )
