@@ -183,14 +183,21 @@ def test_a_run_on_a_domain_where_strangers_speak_fails_before_time_starts_naming
     crowded_domain.assert_named(done.stderr, tmp_path / "run")
 
 
-def test_a_replay_on_a_domain_where_strangers_speak_fails_naming_them(
-    tmp_path: Path, crowded_domain: Crowd, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    run = run_msr("stuck_open.yaml", tmp_path / "run", *SHORT, timeout=300)
+@pytest.fixture(scope="module")
+def short_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The bag of a short run, for the replays (recorded before any stranger speaks)."""
+    run_dir = tmp_path_factory.mktemp("short") / "run"
+    run = run_msr("stuck_open.yaml", run_dir, *SHORT, timeout=300)
     assert run.returncode == 0, run.stderr
+    return run_dir / "bag"
+
+
+def test_a_replay_on_a_domain_where_strangers_speak_fails_naming_them(
+    tmp_path: Path, short_bag: Path, crowded_domain: Crowd, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setenv("MSR_DOMAIN_LOCK_DIR", str(crowded_domain.lock_dir))
     t0 = time.monotonic()
-    done = replay(str(tmp_path / "run" / "bag"), "--rerun-fdi", "--speed", "max", "--out", str(tmp_path / "rerun"))
+    done = replay(str(short_bag), "--rerun-fdi", "--speed", "max", "--out", str(tmp_path / "rerun"))
     print(f"\nstranger ({crowded_domain.how}): msr-replay exit {done.returncode} after {time.monotonic() - t0:.2f} s")
     assert done.returncode == 1, done.stderr
     crowded_domain.assert_named(done.stderr, tmp_path / "rerun")
