@@ -109,16 +109,21 @@ def test_a_lease_lives_while_any_process_of_the_run_does(tmp_path: Path) -> None
 
 
 STRANGER = """
-import sys, rclpy
+import signal, sys, rclpy
 from rosgraph_msgs.msg import Clock
+stop = []
+signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
 rclpy.init(domain_id=int(sys.argv[1]))
 node = rclpy.create_node("stranger")
 pub = node.create_publisher(Clock, "/clock", 10)
 print("up", flush=True)
-while True:
+while not stop:
     rclpy.spin_once(node, timeout_sec=0.1)
+node.destroy_node()
+rclpy.shutdown()
 """
-"""A foreign node publishing /clock, on the domain given in its command line."""
+"""A foreign node publishing /clock, on the domain given in its command line; SIGTERM ends it cleanly
+(its Fast DDS shared-memory files go with it)."""
 
 
 @dataclass
@@ -165,8 +170,8 @@ def crowded_domain(tmp_path: Path, request: pytest.FixtureRequest) -> Iterator[C
     )
     assert stranger.stdout is not None and stranger.stdout.readline().strip() == "up"
     yield Crowd(lease.domain_id, stranger, private, request.param)
-    stranger.kill()
-    stranger.wait()
+    stranger.terminate()
+    stranger.wait(timeout=10)
     for f in held:
         f.close()
     lease.release()
