@@ -10,9 +10,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from msr_orchestrator.graph.processes import processes
+
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "scenarios"
-MODULE_MARKERS = ("msr_dynamics_node.node", "msr_gnc_node.", "msr_fdi_node.node", "msr_orchestrator.graph.recorder")
 
 
 @dataclass
@@ -39,31 +40,11 @@ def run_msr(scenario: str, run_dir: Path, *args: str, timeout: float = 300) -> F
     return Finished(p.returncode, p.stdout, p.stderr, run_dir)
 
 
-def project_processes(run_dir: Path) -> list[int]:
-    """Pids of node processes started for ``run_dir`` (their command line names its params file)."""
-    marker = str(run_dir / "params.yaml")
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            cmd = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-        except OSError:
-            continue
-        if marker in cmd and any(m in cmd for m in MODULE_MARKERS):
-            pids.append(int(entry.name))
-    return pids
-
-
 def node_pid(run_dir: Path, module: str) -> int | None:
-    marker = str(run_dir / "params.yaml")
-    for pid in project_processes(run_dir):
-        try:
-            cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except OSError:
-            continue
-        if module in cmd and marker in cmd:
-            return pid
+    """Pid of the node of ``run_dir``'s run that runs ``module``, or None."""
+    for p in processes():
+        if p.node_module == module and p.params_file == run_dir / "params.yaml":
+            return p.pid
     return None
 
 

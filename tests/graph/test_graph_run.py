@@ -13,10 +13,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import msr_run_command, node_pid, project_processes, run_msr, wait_for_step
+from conftest import msr_run_command, node_pid, run_msr, wait_for_step
 from rosbags.highlevel import AnyReader
 
 from msr_common import topics
+from msr_orchestrator.graph.processes import node_processes
 
 pytestmark = pytest.mark.graph
 
@@ -91,7 +92,7 @@ def test_invalid_scenario_and_arguments_exit_2(tmp_path: Path) -> None:
     assert speed.returncode == 2 and "--speed" in speed.stderr
     missing = run_msr("no_such.yaml", tmp_path / "missing")
     assert missing.returncode == 2 and "no_such.yaml" in missing.stderr
-    assert not project_processes(tmp_path / "bad")
+    assert not node_processes(tmp_path / "bad")
 
 
 def _start(tmp_path: Path, *args: str) -> tuple[subprocess.Popen[str], Path]:
@@ -121,7 +122,7 @@ def test_signals_stop_the_run_and_keep_the_bag(tmp_path: Path, sig: signal.Signa
     p.communicate(timeout=30)
     assert time.monotonic() - t0 < 5.0
     assert p.returncode == code
-    assert not project_processes(run_dir)
+    assert not node_processes(run_dir)
     assert _readable_count(run_dir / "bag") > 50 * 8
 
 
@@ -171,5 +172,5 @@ def test_a_stalled_node_is_named_by_the_watchdog(tmp_path: Path) -> None:
     _, err = p.communicate(timeout=30)
     assert p.returncode == 1 and "node msr_gnc" in err and "is stopped" in err, err
     assert time.monotonic() - t0 < 2.0 + 5.0  # the stall timeout, then a clean stop
-    assert not project_processes(run_dir)
+    assert not node_processes(run_dir)
     assert _readable_count(run_dir / "bag") > 100 * 8
