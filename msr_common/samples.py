@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -123,8 +123,9 @@ class FdiSample:
         ``isolated_thruster != 0``.
     correlations : (8,) ndarray
         'single': (1/N) Σ r_j u_i of the residual used; 'smallest' and 'vote': per thruster the
-        signed value of smallest magnitude over the three residuals; 'direction': cosine of the
-        estimated fault force with each thruster's LVLH direction. Zeros before isolation.
+        signed value of smallest magnitude over the three residuals; 'direction': -ρ_i where thruster
+        i's deficit is accepted, else the cosine of the estimated fault force with its LVLH direction
+        (:class:`msr_fdi_node.isolation.DirectionRule`). Zeros before isolation.
     validity : int
         :class:`msr_fdi_node.validity.Validity` code.
     candidate : int
@@ -135,6 +136,26 @@ class FdiSample:
         t_m of the declaration, NaN if none.
     isolation_time_s : float
         t_m of the confirmation, NaN if none.
+    statistic : float
+        The scheme's own sequential test statistic (the GLR's: largest log-likelihood ratio over
+        hypotheses and onsets, dimensionless); NaN when the scheme has none or the sample was rejected.
+    statistic_threshold : float
+        Its threshold, same unit; NaN when the scheme has none.
+    detected_by : int
+        Which test declared (latched): 0 none, 1 the threshold test (32), 2 the sequential test
+        (:data:`DETECTED_BY_THRESHOLD`, :data:`DETECTED_BY_SEQUENTIAL`).
+    fault_kind : int
+        Estimated fault kind, as ``msr_interfaces/FaultTruth.fault_type`` codes
+        (``msr_common.wire.FAULT_TYPE_CODES``); 0 while none is estimated.
+    magnitude : float
+        Estimated magnitude of eq. (30): ``c`` (stuck open: 1, stuck at c) or ``ψ`` (stuck closed: 1,
+        loss of efficiency); NaN while none is estimated.
+    onset_estimate_s : float
+        Estimated fault onset, sim s; NaN while none is estimated.
+    excess_scores, deficit_scores : (8,) ndarray
+        Per thruster, the scheme's score of an excess-thrust (stuck open, stuck at c > u) and of a
+        deficit (stuck closed, loss of efficiency) hypothesis (the GLR: its log-likelihood ratio
+        maximised over onsets); zeros when the scheme has none.
     """
 
     t_s: float
@@ -151,6 +172,20 @@ class FdiSample:
     armed: bool = False
     detection_time_s: float = math.nan
     isolation_time_s: float = math.nan
+    statistic: float = math.nan
+    statistic_threshold: float = math.nan
+    detected_by: int = 0
+    fault_kind: int = 0
+    magnitude: float = math.nan
+    onset_estimate_s: float = math.nan
+    excess_scores: Array = field(default_factory=lambda: np.zeros(8))
+    deficit_scores: Array = field(default_factory=lambda: np.zeros(8))
+
+
+DETECTED_BY_THRESHOLD = 1
+""":attr:`FdiSample.detected_by`: the threshold test (32) on ‖r(k)‖₂ declared."""
+DETECTED_BY_SEQUENTIAL = 2
+""":attr:`FdiSample.detected_by`: the scheme's sequential test (its ``statistic``) declared."""
 
 
 @dataclass(frozen=True)
@@ -183,6 +218,14 @@ class FdiTrace:
         The isolation scores of each thruster (see :class:`FdiSample`).
     validity : (K,) int ndarray
         :class:`msr_fdi_node.validity.Validity` codes.
+    statistic, statistic_threshold : (K,) ndarray
+        The scheme's sequential statistic and its threshold (NaN where none).
+    detected_by, fault_kind : (K,) int ndarray
+        Which test declared; the estimated fault kind code (0 none).
+    magnitude, onset_estimate_s : (K,) ndarray
+        Estimated c or ψ, and onset, s (NaN where none).
+    excess_scores, deficit_scores : (K, 8) ndarray
+        Per-thruster scores of the excess and deficit hypotheses.
     """
 
     t_s: Array
@@ -197,6 +240,14 @@ class FdiTrace:
     confirmed: Flags
     correlations: Array
     validity: Ints
+    statistic: Array
+    statistic_threshold: Array
+    detected_by: Ints
+    fault_kind: Ints
+    magnitude: Array
+    onset_estimate_s: Array
+    excess_scores: Array
+    deficit_scores: Array
 
     @classmethod
     def from_samples(
@@ -219,4 +270,12 @@ class FdiTrace:
             confirmed=np.array([s.confirmed for s in samples], dtype=bool),
             correlations=np.array([s.correlations for s in samples], dtype=np.float64).reshape(-1, 8),
             validity=np.array([s.validity for s in samples], dtype=np.int64),
+            statistic=np.array([s.statistic for s in samples], dtype=np.float64),
+            statistic_threshold=np.array([s.statistic_threshold for s in samples], dtype=np.float64),
+            detected_by=np.array([s.detected_by for s in samples], dtype=np.int64),
+            fault_kind=np.array([s.fault_kind for s in samples], dtype=np.int64),
+            magnitude=np.array([s.magnitude for s in samples], dtype=np.float64),
+            onset_estimate_s=np.array([s.onset_estimate_s for s in samples], dtype=np.float64),
+            excess_scores=np.array([s.excess_scores for s in samples], dtype=np.float64).reshape(-1, 8),
+            deficit_scores=np.array([s.deficit_scores for s in samples], dtype=np.float64).reshape(-1, 8),
         )

@@ -370,9 +370,48 @@ Eigenvalue = Annotated[float, Field(ge=-1e3, le=-1e-3, allow_inf_nan=False)]
 time constants of the slowest, 6/0.001 s = 100 min)."""
 
 
+BUILTIN_SCHEMES = ("paper", "glr", "paper+glr")
+"""The FDI schemes of this project (``msr_fdi_node.schemes``); any other is named ``<module>:<Class>``."""
+SCHEME_PATTERN = r"^(paper|glr|paper\+glr|[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*:[A-Za-z_][A-Za-z0-9_]*)$"
+
+
+class GlrSettings(_Strict):
+    """The signature-matched GLR test (``msr_fdi_node.glr``; Willsky & Jones 1976) and its isolation."""
+
+    threshold: Annotated[float, Field(gt=0.0, le=1e4, allow_inf_nan=False)] = 19.0
+    """h: a fault is declared when the largest log-likelihood ratio over hypotheses and onsets reaches it
+    (dimensionless; chosen on selection seeds, see README). Chosen bound: 1e4."""
+    horizon_s: Annotated[float, Field(gt=0.0, le=600.0, allow_inf_nan=False)] = 40.0
+    """Oldest onset searched, s before the current sample (the GLR's sliding window). Chosen bound: 600 s."""
+    onsets_per_level: Annotated[int, Field(ge=1, le=1000)] = 10
+    """Onsets searched per level of the geometric grid: every Ts for the last this-many samples, every 5 Ts for
+    five times as long, and so on to the horizon (10: 0.1 s resolution for the last second, 2.5 s beyond
+    25 s; 28 onsets over 40 s). Cost is in proportion (chosen)."""
+    confirmation_samples: Annotated[int, Field(ge=1, le=10000)] = 10
+    """The same best hypothesis for this many consecutive samples confirms the isolation (as N_c of eq. 34)."""
+    isolation_margin: Annotated[float, Field(ge=0.0, le=1e4, allow_inf_nan=False)] = 5.0
+    """The best hypothesis counts towards the confirmation only while its log-likelihood ratio exceeds every
+    other's by this much (5: e^5 ≈ 150 times likelier), so an early tie (a deficit of thruster i against an
+    excess of the opposite one, when the data cannot yet tell a pulse train from a constant force) waits
+    for the evidence instead of being settled by the confirmation count (chosen)."""
+    process_noise_mps2: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = 2e-6
+    """Standard deviation of the unmodelled acceleration per axis held over a period, m/s² (relative J2,
+    drag and solar pressure, thrust-direction errors; chosen on selection seeds). Chosen bound: 1 m/s²."""
+    min_excess_fraction: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.02
+    """Smallest excess thrust an excess hypothesis may claim, fraction of full thrust (0.02 = 0.44 N of
+    22 N): below it a slow force is a deficit of the opposite thruster, not a stuck valve (chosen)."""
+    arming_s: Annotated[float, Field(ge=0.0, le=1e4, allow_inf_nan=False)] = 30.0
+    """Time from the first sample to the first test: the filter's convergence from its unknown initial state
+    (chosen: about 5 time constants of its slowest mode). Chosen bound: 1e4 s."""
+
+
 class FdiSettings(_Strict):
     """FDI design and run-time settings (section 3.2)."""
 
+    scheme: Annotated[str, Field(pattern=SCHEME_PATTERN, max_length=200)] = "paper"
+    """The fault diagnosis scheme: 'paper' (the paper's residual generator, decision 32, isolation 33-34),
+    'glr' (the signature-matched GLR of ``fdi.glr``), 'paper+glr' (the first alarm of either; isolation,
+    kind and magnitude from the GLR), or a user's scheme '<module>:<Class>' (``msr_fdi_node.schemes``)."""
     design: Literal["paper", "improved"] = "paper"
     """'paper': the paper's eigenvalues (section 2.3); 'improved': Remark 1's optimised ones (design.py)."""
     eigenvalues: Annotated[list[Eigenvalue], Field(min_length=9, max_length=9)] = [
@@ -403,6 +442,8 @@ class FdiSettings(_Strict):
     rate is a fraction in [0, 1]."""
     isolation: Literal["correlation", "direction"] = "correlation"
     """'correlation': eq. (33); 'direction': the estimated fault force against each thruster's direction."""
+    glr: GlrSettings = GlrSettings()
+    """The GLR test of the 'glr' and 'paper+glr' schemes."""
 
     @model_validator(mode="after")
     def _stable_distinct(self) -> FdiSettings:

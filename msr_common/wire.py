@@ -240,6 +240,14 @@ def fill_fdi_status(m: Any, status: FdiSample, t_ns: int) -> Any:
     m.confirmed = bool(status.confirmed)
     m.correlations = np.asarray(status.correlations, dtype=np.float64)
     m.validity = int(status.validity)
+    m.statistic = float(status.statistic)
+    m.statistic_threshold = float(status.statistic_threshold)
+    m.detected_by = int(status.detected_by)
+    m.fault_kind = int(status.fault_kind)
+    m.magnitude = float(status.magnitude)
+    m.onset_estimate_s = float(status.onset_estimate_s)
+    m.excess_scores = np.asarray(status.excess_scores, dtype=np.float64)
+    m.deficit_scores = np.asarray(status.deficit_scores, dtype=np.float64)
     return m
 
 
@@ -261,6 +269,14 @@ def fdi_sample(m: Any) -> FdiSample:
         correlations=np.array(m.correlations, dtype=np.float64),
         validity=int(m.validity),
         armed=bool(m.armed),
+        statistic=float(m.statistic),
+        statistic_threshold=float(m.statistic_threshold),
+        detected_by=int(m.detected_by),
+        fault_kind=int(m.fault_kind),
+        magnitude=float(m.magnitude),
+        onset_estimate_s=float(m.onset_estimate_s),
+        excess_scores=np.array(m.excess_scores, dtype=np.float64),
+        deficit_scores=np.array(m.deficit_scores, dtype=np.float64),
     )
 
 

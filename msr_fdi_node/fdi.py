@@ -56,7 +56,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from msr_common.samples import CommandSample, FdiSample, NavSample
+from msr_common.samples import DETECTED_BY_THRESHOLD, CommandSample, FdiSample, NavSample
 from msr_common.scenario import FdiSettings, Scenario
 from msr_fdi_node.decision import Decision
 from msr_fdi_node.design import Design, cached_design, design_inputs
@@ -71,12 +71,10 @@ Array = NDArray[np.float64]
 def isolation_rule(settings: FdiSettings, design: Design) -> IsolationRule:
     """The rule ``settings.isolation`` names: correlation (33) with ``settings.combination``, or direction.
 
-    The direction rule's G_rf(0)⁺ is the DC gain of the fault error system (16) of ``design``.
+    The direction rule uses G_rf(0)⁺ and the impulse response of the fault error system (16) of ``design``.
     """
     if settings.isolation == "direction":
-        Ac = design.cont[0]
-        dc = design.W @ design.C_model @ np.linalg.solve(-Ac, design.Ef)
-        return DirectionRule(np.linalg.pinv(dc), np.ascontiguousarray(design.thruster_matrix), settings.min_rate)
+        return DirectionRule.from_design(design, settings.min_rate)
     return CorrelationRule(settings.combination, settings.single_residual, settings.min_rate)
 
 
@@ -145,6 +143,10 @@ class Fdi:
         """J_T, m."""
         return self.decision.threshold
 
+    def describe(self) -> list[str]:
+        """The design report (:class:`~msr_fdi_node.design.Design`), then J_T: what the FDI node logs."""
+        return [*self.design.report.text().splitlines(), f"threshold J_T = {self.threshold:.6g} m"]
+
     # ---------------------------------------------------------------- state
     def reset(self) -> None:
         """Forget everything (as constructed)."""
@@ -178,6 +180,7 @@ class Fdi:
             armed=armed,
             detection_time_s=self.decision.detection_time_s,
             isolation_time_s=self.isolation_time_s,
+            detected_by=DETECTED_BY_THRESHOLD if self.decision.detected else 0,
         )
 
     def _initialise(self, t: float, u: Array, y: Array) -> None:

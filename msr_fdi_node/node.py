@@ -1,11 +1,12 @@
-"""``msr_fdi``: the robust thruster FDI of Fonod et al. on the graph, one status per NAV sample.
+"""``msr_fdi``: the thruster FDI on the graph, one status per NAV sample.
 
 Subscribes to the NAV solution and the commanded open rates; for the NAV sample published at
-t_k it runs :class:`msr_fdi_node.fdi.Fdi` with the command stamped at the sample's measurement
-instant (the open rates that were acting when the LIDAR measured), and publishes the status
-stamped t_k. A NAV sample whose command has not arrived yet waits for it; one whose command
-never comes (a later command arrived first) is answered NO_COMMAND. The design (parameters
-``fdi.*``) is computed at start-up and its report logged.
+t_k it steps the scheme ``fdi.scheme`` names (:mod:`msr_fdi_node.schemes`; by default the paper's,
+:class:`msr_fdi_node.fdi.Fdi`) with the command stamped at the sample's measurement instant (the
+open rates that were acting when the LIDAR measured), and publishes the status stamped t_k. A NAV
+sample whose command has not arrived yet waits for it; one whose command never comes (a later
+command arrived first) is answered NO_COMMAND. The scheme (parameters ``fdi.*``) is built at
+start-up; its name is logged, and its description (the paper's design report) when it has one.
 """
 
 from __future__ import annotations
@@ -13,8 +14,9 @@ from __future__ import annotations
 import time
 
 from msr_common import topics, wire
-from msr_fdi_node.fdi import fdi_from_scenario
 from msr_fdi_node.gate import CommandMatcher
+from msr_fdi_node.scheme import FdiScheme
+from msr_fdi_node.schemes import scheme_from_scenario
 from msr_interfaces.msg import FdiStatus, NavSolution, ThrusterCommand
 from msr_ros import qos
 from msr_ros.convert import status_to_msg
@@ -25,10 +27,11 @@ from msr_ros.timing import TimingLog
 class FdiNode(MsrNode):
     def __init__(self) -> None:
         super().__init__(topics.FDI)
-        self.fdi = fdi_from_scenario(self.scenario)
-        for line in self.fdi.design.report.text().splitlines():
+        self.fdi: FdiScheme = scheme_from_scenario(self.scenario)
+        self.get_logger().info(f"fdi.scheme = {self.scenario.fdi.scheme} ({type(self.fdi).__qualname__})")
+        describe = getattr(self.fdi, "describe", None)  # optional (msr_fdi_node.scheme)
+        for line in describe() if describe is not None else ():
             self.get_logger().info(line)
-        self.get_logger().info(f"threshold J_T = {self.fdi.threshold:.6g} m")
         self.pub = self.publisher(FdiStatus, topics.FDI_STATUS)
         self.matcher = CommandMatcher()
         self.timing = TimingLog(self._param("run.timing_file"))

@@ -9,7 +9,12 @@ validity of the sample, which it checks with its own :class:`~msr_fdi_node.gate.
 raising on bad input. It is built from its settings and design inputs
 (:class:`~msr_fdi_node.design.DesignInputs`), not from the whole scenario.
 
-The paper's scheme, :class:`msr_fdi_node.fdi.Fdi`, is one implementation.
+A scheme may also offer ``describe() -> list[str]``: lines on how it was designed and what it
+tests (the paper's scheme gives its design report and J_T), which the FDI node logs at start-up.
+It is optional, so it is not part of the protocol: callers look it up with ``getattr``.
+
+The paper's scheme, :class:`msr_fdi_node.fdi.Fdi`, is one implementation; ``fdi.scheme`` names the one
+that runs (:mod:`msr_fdi_node.schemes`).
 """
 
 from __future__ import annotations

@@ -102,3 +102,13 @@ fdi:
   single_residual: 1
   min_rate: 0.0                # Remark 3 off, as in the paper's simulations
   isolation: direction         # 'correlation' is eq. (33); 'direction' matches the fault force direction (authors' later work)
+  scheme: paper+glr            # threshold test (32) as the fast first alarm, the GLR for every fault kind (README, "Fault kinds")
+  glr:                         # msr_fdi_node/glr.py (Willsky & Jones 1976 GLR, signature-matched)
+    threshold: 19.0            # h: 1.5 x the largest fault-free statistic (12.70) over selection seeds 1-20
+    horizon_s: 40.0            # oldest onset searched (chosen: 3x the slowest detection seen)
+    onsets_per_level: 10       # geometric onset grid: 0.1 s for the last second, 2.5 s beyond 25 s (chosen)
+    confirmation_samples: 10   # as N_c of eq. (34)
+    isolation_margin: 5.0      # best hypothesis e^5 times likelier than any other while it confirms (chosen)
+    process_noise_mps2: 2.0e-6 # unmodelled relative acceleration per axis, m/s^2: differential J2 ~1.4e-7 at 20 m, drag and SRP differences ~1e-8 (estimates from the values above); chosen >10x
+    min_excess_fraction: 0.02  # smallest credible stuck-at thrust, 0.44 N of 22 N (chosen)
+    arming_s: 30.0             # filter convergence from its diffuse start (chosen)

@@ -30,3 +30,25 @@ bool confirmed
 float64[8] correlations
 # Validity of the input sample (constants above); no state update unless VALID or MISSING_PREVIOUS.
 uint8 validity
+
+uint8 DETECTED_BY_NONE=0
+uint8 DETECTED_BY_THRESHOLD=1
+uint8 DETECTED_BY_SEQUENTIAL=2
+
+# The scheme's own sequential test statistic (the GLR's: largest log-likelihood ratio over
+# hypotheses and onsets), dimensionless, and its threshold; NaN when the scheme has none.
+float64 statistic
+float64 statistic_threshold
+# Which test declared (constants above; latched with detected): decision (32) or the statistic.
+uint8 detected_by
+# Estimated fault kind, as FaultTruth's TYPE_* constants; 0 (TYPE_NONE) while none is estimated.
+uint8 fault_kind
+# Estimated c (stuck open 1, stuck at c) or psi (stuck closed 1, loss of efficiency) of eq. (30);
+# NaN while none is estimated.
+float64 magnitude
+# Estimated fault onset, sim s; NaN while none is estimated.
+float64 onset_estimate_s
+# Per thruster, the scheme's score of an excess-thrust hypothesis (stuck open, stuck at c > u)
+# and of a deficit one (stuck closed, loss of efficiency); zeros when the scheme has none.
+float64[8] excess_scores
+float64[8] deficit_scores

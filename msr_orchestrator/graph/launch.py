@@ -131,6 +131,8 @@ class GraphRun:
         # what a live view needs to join this run (msr-dashboard --domain-id N)
         self.folder.domain_file.write_text(f"{domain_id}\n")
         print(f"{self.run_dir}: nodes on ROS_DOMAIN_ID={domain_id} (loopback only)", file=sys.stderr, flush=True)
+        # This process's environment (PYTHONPATH) and, with no cwd given, its working directory, which
+        # `python -m` puts on the node's sys.path: a user's fdi.scheme module is found as msr-run found it.
         env = ros_environment(domain_id)
         env[PARENT_PID_ENV] = str(os.getpid())
         # The recorder first: it subscribes to everything; the dynamics last, it starts time.

@@ -3,8 +3,9 @@
 Without ``--rerun-fdi`` the bag is published as recorded (for dashboards), paced at ``--speed``
 (default 1). With ``--rerun-fdi`` the recorded FDI status is dropped, a fresh FDI node runs on the
 recorded NAV and command topics with the recorded scenario's parameters and the ``--param``
-overrides (dotted names, e.g. ``fdi.threshold_m=0.02``), and a new bag with every recorded topic
-and the new FDI status is written to ``--out`` (default ``<run>-rerun-<time>``).
+overrides (dotted names, e.g. ``fdi.threshold_m=0.02``, or ``fdi.scheme=glr`` for another scheme),
+and a new bag with every recorded topic and the new FDI status is written to ``--out`` (default
+``<run>-rerun-<time>``).
 
 A damaged bag (cut short, a chunk that fails its CRC) is replayed as far as it can be read, with a
 warning naming the file and how many messages were recovered; one of which nothing can be read is
@@ -30,6 +31,7 @@ from msr_common.scenario import (
 )
 from msr_orchestrator.bag.reader import BagError, PartialBagWarning, topic_counts
 from msr_orchestrator.graph.launch import GraphRun, RunFailureError
+from msr_orchestrator.graph.run import check_fdi_scheme
 from msr_orchestrator.graph.run_folder import RunFolder, RunFolderError, timestamped
 from msr_orchestrator.graph.summary import run_result
 
@@ -89,7 +91,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         mapping = read_scenario_mapping(scenario_file)
         scenario = scenario_from_mapping(apply_overrides(mapping, args.params), source=str(scenario_file))
-    except ScenarioError as err:
+        if args.rerun_fdi:
+            check_fdi_scheme(scenario.fdi.scheme)
+    except (ScenarioError, ValueError) as err:
         print(f"msr-replay: {err}", file=sys.stderr)
         return 2
     speed = (0.0 if args.rerun_fdi else 1.0) if args.speed is None else args.speed

@@ -7,6 +7,7 @@ argument, 130, 143 and 129 when stopped by SIGINT, SIGTERM and SIGHUP (a closed 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -16,7 +17,7 @@ from msr_common import topics
 from msr_common.cli_args import Parser, existing_file, output_dir, override, parse_speed, positive_seconds, seed
 from msr_common.lifecycle import RunInterruptedError
 from msr_common.progress import Progress
-from msr_common.scenario import ScenarioError, load_scenario
+from msr_common.scenario import BUILTIN_SCHEMES, ScenarioError, load_scenario
 from msr_orchestrator.bag.reader import BagError, topic_counts
 from msr_orchestrator.graph.launch import GraphRun, RunFailureError
 from msr_orchestrator.graph.run_folder import RunFolder, RunFolderError, timestamped
@@ -57,6 +58,21 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def check_fdi_scheme(name: str) -> None:
+    """Import a user's ``fdi.scheme`` as its FDI node will, so that a bad one fails before anything starts.
+
+    Raises
+    ------
+    ValueError
+        Naming ``fdi.scheme`` and why (:func:`msr_fdi_node.schemes.scheme_class`).
+    """
+    if name in BUILTIN_SCHEMES:
+        return  # nothing to import; and this process need not load the FDI design's scipy for it
+    from msr_fdi_node.schemes import scheme_class
+
+    scheme_class(name)
+
+
 def _human(res: dict[str, Any]) -> str:
     lines = [
         f"msr-run: {res['scenario']} (seed {res['seed']}): {res['sim_s']:.1f} s of sim time in "
@@ -88,25 +104,55 @@ def _human(res: dict[str, Any]) -> str:
                 + ("" if d["isolation_time_s"] is None else f" {d['isolation_time_s']:.1f} s after the onset")
                 + ("" if d["correct"] is None else (" (correct)" if d["correct"] else " (WRONG)"))
             )
+            if d["detected_by"] is not None:
+                lines.append(f"fdi: declared by the {d['detected_by']} test" + _estimate_text(d))
         else:
             lines.append("fdi: no fault declared")
-        ff = d["max_fault_free_norm"]
-        ff_text = "n/a (no armed sample before the onset)" if ff is None else f"{ff:.4g} m"
-        lines.append(
-            f"fdi: threshold J_T {d['threshold']:.4g} m; max fault-free |r| {ff_text}; "
-            f"false alarm: {'yes' if d['false_alarm'] else 'no'}"
-        )
+        tests = []
+        if _finite(d["threshold"]):
+            ff = d["max_fault_free_norm"]
+            ff_text = "n/a (no armed sample before the onset)" if ff is None else f"{ff:.4g} m"
+            tests.append(f"threshold J_T {d['threshold']:.4g} m; max fault-free |r| {ff_text}")
+        if _finite(d.get("statistic_threshold")):
+            fs = d["max_fault_free_statistic"]
+            tests.append(
+                f"GLR h {d['statistic_threshold']:.4g}; max fault-free statistic {'n/a' if fs is None else f'{fs:.4g}'}"
+            )
+        lines.append(f"fdi: {'; '.join(tests)}; false alarm: {'yes' if d['false_alarm'] else 'no'}")
     lines.append(f"bag: {res['bag']} ({res['messages']} messages on {res['topics']} topics)")
     run_dir = Path(res["bag"]).parent
     lines.append(f"next: msr-report {run_dir} --out {run_dir / 'report'}   (figures and a summary of this run)")
     return "\n".join(lines)
 
 
+def _finite(x: Any) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)
+
+
+def _estimate_text(d: dict[str, Any]) -> str:
+    """'; estimated stuck_closed, psi 0.93 (error 0.07), onset error 2.5 s, kind right' from an ``fdi`` result."""
+    if d["fault_kind"] is None:
+        return ""
+    symbol = "psi" if d["fault_kind"] in ("stuck_closed", "loss_of_efficiency") else "c"
+    text = f"; estimated {d['fault_kind']}"
+    if d["magnitude"] is not None:
+        text += f", {symbol} {d['magnitude']:.2f}"
+        if d["magnitude_error"] is not None:
+            text += f" (error {d['magnitude_error']:.2f})"
+    if d["onset_error_s"] is not None:
+        text += f", onset {d['onset_error_s']:+.1f} s from the truth"
+    if d["kind_correct"] is not None:
+        text += ", kind right" if d["kind_correct"] else ", kind WRONG"
+    return text
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         scenario = load_scenario(args.scenario, overrides=args.overrides, seed=args.seed)
-    except ScenarioError as err:
+        if not args.without_fdi:
+            check_fdi_scheme(scenario.fdi.scheme)
+    except (ScenarioError, ValueError) as err:
         print(f"msr-run: invalid scenario: {err}", file=sys.stderr)
         return 2
     try:

@@ -2,9 +2,11 @@
 
 Joins the graph's ROS domain (``--domain-id``, or the one domain a running ``msr-run`` /
 ``msr-replay`` holds) and shows range and closing speed, ‖r‖ against J_T as a sparkline, the
-detection flag, the isolated thruster, sim time, the real-time factor and the fault truth. Its
-subscriptions are best effort with a short history, so they can never hold back the graph's
-reliable publishers. ``--once`` prints one frame a second after the first FDI status (or the
+detection flag and which test declared, the isolated thruster, the scheme's sequential statistic
+against its threshold (a log-scale sparkline), its estimated fault kind, magnitude and onset and its
+per-thruster hypothesis scores (when the scheme has them), sim time, the real-time factor and the
+fault truth. Its subscriptions are best effort with a short history, so they can never hold back
+the graph's reliable publishers. ``--once`` prints one frame a second after the first FDI status (or the
 first one detected / confirmed, ``--wait-for``) and exits; ``--save`` writes the last frame as SVG or PNG.
 
 Exit codes: 0 success, 1 ``--once`` saw no such status within ``--duration``, 2 bad arguments,
@@ -27,6 +29,7 @@ from rich.live import Live
 from rosgraph_msgs.msg import Clock
 
 from msr_common import cli_args, topics, wire
+from msr_common.samples import FdiSample
 from msr_fdi_node.validity import Validity
 from msr_interfaces.msg import FaultTruth, FdiStatus, NavSolution
 from msr_orchestrator.live.view_session import StopSignal, UsageError, add_domain_argument, resolve_domain, ros_session
@@ -48,9 +51,14 @@ WAIT_FOR = {
 
 
 def status_view(msg: FdiStatus) -> StatusView:
-    s = wire.fdi_sample(msg)
+    """The view of one ``FdiStatus`` message, at its stamp."""
+    return sample_view(wire.fdi_sample(msg), wire.stamp_s(msg.header.stamp))
+
+
+def sample_view(s: FdiSample, t_s: float) -> StatusView:
+    """The view of one FDI record ``s`` at sim time ``t_s`` (s): the paper's test and what the scheme estimates."""
     return StatusView(
-        t_s=wire.stamp_s(msg.header.stamp),
+        t_s=t_s,
         residual_norm_m=s.residual_norm,
         threshold_m=s.threshold,
         armed=s.armed,
@@ -59,6 +67,14 @@ def status_view(msg: FdiStatus) -> StatusView:
         isolated_thruster=s.isolated_thruster,
         confirmed=s.confirmed,
         validity=_validity_name(s.validity),
+        statistic=float(s.statistic),
+        statistic_threshold=float(s.statistic_threshold),
+        detected_by=int(s.detected_by),
+        fault_kind=int(s.fault_kind),
+        magnitude=float(s.magnitude),
+        onset_estimate_s=float(s.onset_estimate_s),
+        excess_scores=tuple(float(v) for v in s.excess_scores),
+        deficit_scores=tuple(float(v) for v in s.deficit_scores),
     )
 
 

@@ -23,7 +23,9 @@ from rich.table import Table
 from rich.terminal_theme import SVG_EXPORT_THEME
 from rich.text import Text
 
+from msr_common.samples import DETECTED_BY_SEQUENTIAL, DETECTED_BY_THRESHOLD
 from msr_common.wire import to_s
+from msr_orchestrator.report.scheme_outputs import detected_by_name, estimate_text
 
 Array = NDArray[np.float64]
 
@@ -39,8 +41,14 @@ SPARK_CAPACITY = 400
 """Sparkline columns kept (200 s of sim time)."""
 SPARK_HEIGHT = 5
 """Rows of the sparkline; odd, so that J_T (half of full scale) lies in the middle of the middle row."""
+STATISTIC_DECADES = 2.0
+"""Decades either side of the sequential test's threshold h in its log-scale sparkline (h/100 to 100 h): a
+log-likelihood ratio grows by orders of magnitude once a fault acts, so a linear scale would hide its
+fault-free level."""
 SVG_FORMAT = re.sub(r',\s*url\("[^"]+"\) format\("[^"]+"\)', "", CONSOLE_SVG_FORMAT)
 """rich's SVG template without its web-font URLs: the file asks for no download (local Fira Code or monospace)."""
+DECLARED_BY_SHORT = {DETECTED_BY_THRESHOLD: "test (32)", DETECTED_BY_SEQUENTIAL: "sequential"}
+"""``detected_by`` as the grid's last column shows it: short, so that a 100-column frame keeps σ whole."""
 BLOCKS = " ▁▂▃▄▅▆▇█"
 THRESHOLD_MARK = "╌"
 
@@ -80,7 +88,8 @@ class RtfEstimator:
 
 
 class ResidualHistory:
-    """‖r‖ per sim-time bin for the sparkline: the largest value of each ``bin_s`` bin, and whether armed."""
+    """‖r‖ (or the sequential statistic) per sim-time bin for a sparkline: the largest value of each ``bin_s``
+    bin, and whether armed."""
 
     def __init__(self, bin_s: float = SPARK_BIN_S, capacity: int = SPARK_CAPACITY) -> None:
         self.bin_s = bin_s
@@ -128,6 +137,32 @@ class StatusView:
     confirmed: bool
     validity: str
     """Name of the validity code (``VALID``, ``REJECTED_NONFINITE``, ...)."""
+    statistic: float = math.nan
+    """The scheme's sequential statistic (the GLR's log-likelihood ratio); NaN when it has none."""
+    statistic_threshold: float = math.nan
+    """Its threshold h; NaN (or 0, a message that never set it) when the scheme has no sequential test."""
+    detected_by: int = 0
+    """Which test declared: 0 none, 1 the threshold test (32), 2 the sequential test."""
+    fault_kind: int = 0
+    """Estimated fault kind, a ``FaultTruth.fault_type`` code; 0 none estimated."""
+    magnitude: float = math.nan
+    """Estimated c or ψ of eq. (30); NaN none."""
+    onset_estimate_s: float = math.nan
+    """Estimated fault onset, sim s; NaN none."""
+    excess_scores: tuple[float, ...] = (0.0,) * 8
+    """Per thruster, the score of the excess-thrust hypothesis (stuck open, stuck at c > u)."""
+    deficit_scores: tuple[float, ...] = (0.0,) * 8
+    """Per thruster, the score of the deficit hypothesis (stuck closed, loss of efficiency)."""
+
+    @property
+    def has_sequential_test(self) -> bool:
+        """Whether the scheme reports a sequential statistic against a usable threshold."""
+        return math.isfinite(self.statistic_threshold) and self.statistic_threshold > 0
+
+    @property
+    def has_scores(self) -> bool:
+        """Whether the scheme scores the per-thruster hypotheses (a paper-only scheme leaves them zero)."""
+        return any(v != 0 for v in (*self.excess_scores, *self.deficit_scores))
 
 
 @dataclass(frozen=True)
@@ -156,12 +191,15 @@ class ViewState:
         self.domain_id = domain_id
         self.rtf = RtfEstimator()
         self.history = ResidualHistory()
+        self.statistic_history = ResidualHistory()
+        """The sequential statistic per bin (empty for a scheme without one: NaN statistics are skipped)."""
         self._nav_ranges: deque[tuple[float, float]] = deque()
         self.reset()
 
     def reset(self) -> None:
         self.rtf.reset()
         self.history.reset()
+        self.statistic_history.reset()
         self._nav_ranges.clear()
         self.sim_time_s: float | None = None
         self.clock_wall_s: float | None = None
@@ -220,6 +258,8 @@ class ViewState:
         self.statuses += 1
         self.status = status
         self.history.add(status.t_s, status.residual_norm_m, status.armed)
+        if status.has_sequential_test:
+            self.statistic_history.add(status.t_s, status.statistic, status.armed)
         if not status.detected:
             self._seen_undetected = True
         elif self.detected_since_s is None and self._seen_undetected:
@@ -229,23 +269,38 @@ class ViewState:
         self.fault = fault
 
 
-def spark_rows(columns: list[tuple[float, bool] | None], threshold_m: float, height: int = SPARK_HEIGHT) -> list[Text]:
+def _scale(value: float, threshold: float, log_decades: float | None) -> float:
+    """Fraction of full scale of ``value``: linear up to 2 ``threshold``, or log over ``log_decades`` either side."""
+    if log_decades is None:
+        return value / (2.0 * threshold)
+    if value <= 0:
+        return 0.0
+    return (math.log10(value / threshold) + log_decades) / (2.0 * log_decades)
+
+
+def spark_rows(
+    columns: list[tuple[float, bool] | None],
+    threshold_m: float,
+    height: int = SPARK_HEIGHT,
+    log_decades: float | None = None,
+) -> list[Text]:
     """Sparkline of ``columns`` ((‖r‖ m, armed) or None), ``height`` rows, top row first.
 
     Full scale is 2 J_T, so J_T lies in the middle of the middle row, where a dashed line marks it
     behind the bars; a column at or above J_T is red, an armed one below it green, one from before
-    the test was armed grey. Values above full scale are clipped to a full bar.
+    the test was armed grey. Values above full scale are clipped to a full bar. With ``log_decades``
+    the scale is logarithmic from ``threshold_m`` / 10^d to ``threshold_m`` · 10^d (the sequential
+    statistic against its threshold h), the threshold still in the middle.
     """
-    top = 2.0 * threshold_m
     levels = 8 * height
     mid = height // 2
     rows = [Text() for _ in range(height)]
     for col in columns:
-        if col is None or top <= 0:
+        if col is None or not threshold_m > 0:
             n, style = 0, "grey50"
         else:
             value, armed = col
-            n = min(levels, max(0, round(value / top * levels)))
+            n = min(levels, max(0, round(_scale(value, threshold_m, log_decades) * levels)))
             if value > 0 and n == 0:
                 n = 1  # a non-zero residual is never invisible
             style = "bold red" if value >= threshold_m else ("green" if armed else "grey50")
@@ -261,6 +316,78 @@ def spark_rows(columns: list[tuple[float, bool] | None], threshold_m: float, hei
 
 def _fmt(value: float | None, spec: str, unit: str = "") -> str:
     return "—" if value is None or not math.isfinite(value) else f"{value:{spec}}{unit}"
+
+
+def _statistic_cell(s: StatusView) -> Text:
+    """The sequential statistic against its threshold h, or grey when the scheme has none."""
+    if not s.has_sequential_test:
+        return Text("none (this scheme has no sequential test)", style="grey50")
+    ratio = s.statistic / s.statistic_threshold
+    value = Text(_fmt(s.statistic, ".4g"))
+    # an LLR runs to thousands of h once a fault acts: two decimals would only widen the column
+    value.append(f" = {_fmt(ratio, '.2f' if abs(ratio) < 100 else '.3g')} h", style="bold red" if ratio >= 1 else "")
+    value.append(f"  (h {s.statistic_threshold:.4g})", style="grey70")
+    return value
+
+
+def _declared_by_cell(s: StatusView) -> Text:
+    """Which test declared, in the grid's narrow last column; a dash before any declaration."""
+    if not s.detected_by:
+        return Text("—", style="grey50")
+    return Text(DECLARED_BY_SHORT.get(s.detected_by, detected_by_name(s.detected_by)), style="bold red")
+
+
+def _statistic_spark(state: ViewState, threshold: float, spark_columns: int) -> list[RenderableType]:
+    """Title and log-scale sparkline of the sequential statistic against its threshold h."""
+    rows = spark_rows(state.statistic_history.columns(spark_columns), threshold, log_decades=STATISTIC_DECADES)
+    height = len(rows)
+    factor = 10**STATISTIC_DECADES
+    labels = {
+        0: f" {factor:g} h {factor * threshold:.4g}",
+        height // 2: f" h {threshold:.4g}",
+        height - 1: f" h/{factor:g}",
+    }
+    span = spark_columns * state.statistic_history.bin_s
+    title = f"sequential statistic against its threshold h, log scale, last {span:.0f} s of sim time"
+    return [Text(""), Text(title, style="bold cyan"), _spark_grid(rows, labels)]
+
+
+def _spark_grid(rows: list[Text], labels: dict[int, str]) -> Table:
+    """Sparkline ``rows`` with a scale label right of some of them (row index -> label)."""
+    spark = Table.grid(padding=(0, 0))
+    spark.add_column(no_wrap=True)
+    spark.add_column(no_wrap=True, style="grey70")
+    for i, row in enumerate(rows):
+        spark.add_row(row, labels.get(i, ""))
+    return spark
+
+
+def score_table(s: StatusView) -> Table:
+    """The excess and deficit scores of each thruster, a bar (share of the largest score) before each value.
+
+    The largest score is bold, and red when it reaches the sequential threshold h: that hypothesis is
+    the one the sequential test would declare on.
+    """
+    table = Table.grid(padding=(0, 1))
+    table.add_column(style="bold cyan", no_wrap=True)
+    for _ in range(8):
+        table.add_column(no_wrap=True, justify="right")
+    table.add_row("", *(f"T{i + 1}" for i in range(8)))
+    scores = [*s.excess_scores, *s.deficit_scores]
+    finite = [v for v in scores if math.isfinite(v)]
+    top = max(finite, default=0.0)
+    for name, values in (("excess", s.excess_scores), ("deficit", s.deficit_scores)):
+        cells = []
+        for v in values:
+            level = 0 if not (top > 0 and math.isfinite(v)) else min(8, max(0, round(v / top * 8)))
+            if level == 0 and v > 0:
+                level = 1  # as in the sparklines: a non-zero score is never invisible
+            style = ""
+            if top > 0 and v == top:
+                style = "bold red" if s.has_sequential_test and v >= s.statistic_threshold else "bold"
+            cells.append(Text(f"{BLOCKS[level]} {_fmt(v, '.3g')}", style=style))
+        table.add_row(name, *cells)
+    return table
 
 
 def render(state: ViewState, wall_s: float, spark_columns: int = 60) -> RenderableType:
@@ -298,9 +425,11 @@ def render(state: ViewState, wall_s: float, spark_columns: int = 60) -> Renderab
         flag.append("" if s.armed else "  (not armed yet)", style="grey50")
         ratio = s.residual_norm_m / s.threshold_m if s.threshold_m > 0 else math.nan
         norm = Text(f"‖r‖ {_fmt(s.residual_norm_m, '.4f', ' m')}")
-        norm.append(f" = {_fmt(ratio, '.2f')} J_T", style="bold red" if ratio >= 1 else "")
-        grid.add_row("FDI", flag, "J_T", f"{s.threshold_m:.4f} m")
+        if s.threshold_m > 0:  # False for NaN: a scheme without the threshold test (32) has no ratio to give
+            norm.append(f" = {_fmt(ratio, '.2f')} J_T", style="bold red" if ratio >= 1 else "")
+        grid.add_row("FDI", flag, "J_T", _fmt(s.threshold_m, ".4f", " m"))
         grid.add_row("residual", norm, "validity", Text(s.validity, style="" if s.validity == "VALID" else "yellow"))
+        grid.add_row("statistic", _statistic_cell(s), "declared by", _declared_by_cell(s))
         sigma = ", ".join(str(x) for x in s.sigma)
         if s.isolated_thruster:
             iso = Text(f"thruster {s.isolated_thruster} ", style="bold red")
@@ -308,6 +437,8 @@ def render(state: ViewState, wall_s: float, spark_columns: int = 60) -> Renderab
         else:
             iso = Text("none", style="green")
         grid.add_row("isolated", iso, "σ (per residual)", f"({sigma})")
+        estimate = estimate_text(s.fault_kind, s.magnitude, s.onset_estimate_s)
+        grid.add_row("estimate", Text(estimate, style="grey50" if s.fault_kind == 0 else "bold"), "", "")
 
     f = state.fault
     if f is not None:
@@ -321,21 +452,23 @@ def render(state: ViewState, wall_s: float, spark_columns: int = 60) -> Renderab
 
     parts: list[RenderableType] = [grid]
     if s is not None:
-        rows = spark_rows(state.history.columns(spark_columns), s.threshold_m)
-        height = len(rows)
-        labels = {0: f" 2 J_T {2 * s.threshold_m:.4f} m", height // 2: " J_T", height - 1: " 0"}
-        spark = Table.grid(padding=(0, 0))
-        spark.add_column(no_wrap=True)
-        spark.add_column(no_wrap=True, style="grey70")
-        for i, row in enumerate(rows):
-            spark.add_row(row, labels.get(i, ""))
-        span = spark_columns * state.history.bin_s
-        title = f"‖r‖ against J_T, last {span:.0f} s of sim time (largest per {state.history.bin_s:g} s)"
-        parts += [
-            Text(""),
-            Text(title, style="bold cyan"),
-            spark,
-        ]
+        if s.threshold_m > 0:  # False for NaN too: a scheme without the threshold test (32) has no J_T
+            rows = spark_rows(state.history.columns(spark_columns), s.threshold_m)
+            height = len(rows)
+            labels = {0: f" 2 J_T {2 * s.threshold_m:.4f} m", height // 2: " J_T", height - 1: " 0"}
+            span = spark_columns * state.history.bin_s
+            title = f"‖r‖ against J_T, last {span:.0f} s of sim time (largest per {state.history.bin_s:g} s)"
+            parts += [
+                Text(""),
+                Text(title, style="bold cyan"),
+                _spark_grid(rows, labels),
+            ]
+        else:
+            parts += [Text(""), Text("‖r‖ against J_T: this scheme has no threshold test (32)", style="grey50")]
+        if s.has_sequential_test:
+            parts += _statistic_spark(state, s.statistic_threshold, spark_columns)
+        if s.has_scores or s.has_sequential_test:
+            parts += [Text(""), Text("hypothesis scores per thruster", style="bold cyan"), score_table(s)]
     footer = f"{state.clocks} /clock, {state.statuses} FDI statuses received"
     return Panel(
         Group(*parts),

@@ -5,6 +5,11 @@ the detection and isolation figures are those of :func:`msr_fdi_node.evaluation.
 recorded FDI statuses and the recorded fault truth, the function ``msr-run`` writes ``result.json``
 with, so the two agree (and the report says whether they do). ``scenario.yaml`` beside the bag, when
 there is one, adds the scenario's name, seed and FDI settings (the confirmation window N_c).
+
+Beside the paper's test, what the run's FDI scheme computes (its sequential statistic against its
+threshold, which test declared, its estimated fault kind, magnitude and onset, its per-thruster scores)
+has a figure of its own, ``scheme.png``, and rows of the summary, with the estimate set against the
+recorded fault truth; a paper-only scheme, which computes none of it, gets one row saying so.
 """
 
 from __future__ import annotations
@@ -23,8 +28,8 @@ from numpy.typing import NDArray
 
 from msr_common import rotations, topics, wire
 from msr_common.samples import FdiTrace
-from msr_common.scenario import Fault, Scenario, ScenarioError, load_scenario
-from msr_fdi_node.evaluation import FdiResult, evaluate, max_active_norm
+from msr_common.scenario import Fault, FaultType, Scenario, ScenarioError, load_scenario
+from msr_fdi_node.evaluation import FdiResult, evaluate, max_active_norm, max_active_statistic
 from msr_orchestrator.bag.reader import PartialBagWarning, messages
 from msr_orchestrator.report import ReportError
 from msr_orchestrator.report.figures import (
@@ -35,6 +40,12 @@ from msr_orchestrator.report.figures import (
     new_figure,
     save,
     styled,
+)
+from msr_orchestrator.report.scheme_outputs import (
+    comparison_text,
+    detected_by_name,
+    magnitude_symbol,
+    true_magnitude,
 )
 
 Array = NDArray[np.float64]
@@ -216,29 +227,36 @@ def fdi_figure(data: BagData, ev: Events, scenario: Scenario | None, path: Path)
     t, norm, j_t = trace.t_s, trace.residual_norm, trace.threshold
     faulty = None if data.fault is None else data.fault.thruster
 
+    j_last = float(j_t[-1])
+    has_j_t = math.isfinite(j_last) and j_last > 0  # a GLR-only scheme has no threshold test (32): J_T is NaN
     ax = axes[0]
     ok = np.isfinite(norm) & (norm > 0)
     ax.semilogy(t[ok], norm[ok], lw=0.7, color="tab:blue", label="‖r(k)‖")
-    ax.plot(t, j_t, color=THRESHOLD_COLOR, ls="--", lw=1.0, label="J_T")
+    if has_j_t:
+        ax.plot(t, j_t, color=THRESHOLD_COLOR, ls="--", lw=1.0, label="J_T")
     if not trace.armed.all():
         ax.axvspan(float(t[0]), float(t[np.argmax(trace.armed)]) if trace.armed.any() else float(t[-1]), color="0.85")
         ax.text(float(t[0]) + 2.0, float(np.nanmax(norm[ok])) if ok.any() else 1.0, "not armed", va="top", fontsize=8)
     mark_onset(ax, ev.onset_s, ev.end_s, label=True)
     if ev.zoom != (float(t[0]), float(t[-1])):
         ax.axvspan(*ev.zoom, fill=False, ec="0.4", ls=":", lw=1.0, label="detail below")
-    ax.set_ylim(bottom=1e-2 * float(j_t[-1]))
+    if has_j_t:
+        ax.set_ylim(bottom=1e-2 * j_last)
     ax.set_ylabel("‖r(k)‖ (m)")
-    ax.set_title("(a) residual norm over the run, log scale")
+    ax.set_title("(a) residual norm over the run, log scale" + ("" if has_j_t else " (this scheme has no J_T)"))
     ax.legend(loc="lower right", ncol=4)
 
     zoom = _in(t, ev.zoom)
     tz = t[zoom]
     ax = axes[1]
     ax.plot(tz, norm[zoom], lw=1.2, color="tab:blue", marker=".", ms=3, label="‖r(k)‖")
-    ax.plot(tz, j_t[zoom], color=THRESHOLD_COLOR, ls="--", lw=1.0, label=f"J_T = {j_t[-1]:.4g} m")
-    ax.set_ylim(0.0, 4.0 * float(j_t[-1]))
+    if has_j_t:
+        ax.plot(tz, j_t[zoom], color=THRESHOLD_COLOR, ls="--", lw=1.0, label=f"J_T = {j_last:.4g} m")
+        ax.set_ylim(0.0, 4.0 * j_last)
+        ax.set_title("(b) residual norm and threshold (32), up to 4 J_T")
+    else:
+        ax.set_title("(b) residual norm (this scheme has no threshold test (32))")
     ax.set_ylabel("‖r(k)‖ (m)")
-    ax.set_title("(b) residual norm and threshold (32), up to 4 J_T")
 
     ax = axes[2]
     ax.step(tz, trace.detected[zoom].astype(float), where="post", color="tab:purple", lw=1.5)
@@ -280,6 +298,185 @@ def fdi_figure(data: BagData, ev: Events, scenario: Scenario | None, path: Path)
             ax.axvline(ev.detection_s, color="tab:purple", ls=":", lw=1.0, label="declared" if k == 0 else None)
         ax.set_xlim(*ev.zoom)
     axes[1].legend(loc="center right", ncol=3)
+    return save(fig, path)
+
+
+def sequential_mask(trace: FdiTrace) -> NDArray[np.bool_]:
+    """Statuses whose scheme reports a sequential statistic against a usable threshold h (finite, > 0)."""
+    h = trace.statistic_threshold
+    return np.isfinite(h) & (h > 0)
+
+
+def has_scheme_outputs(trace: FdiTrace) -> bool:
+    """Whether the statuses carry anything beyond the paper's test: a sequential statistic, an estimate, scores.
+
+    A paper-only scheme leaves the statistic NaN, the kind 0 and the scores zero: its report has no
+    scheme figure, since every panel of it would be empty.
+    """
+    return bool(
+        (sequential_mask(trace) & np.isfinite(trace.statistic)).any()
+        or (trace.fault_kind != 0).any()
+        or np.any(trace.excess_scores)
+        or np.any(trace.deficit_scores)
+    )
+
+
+def estimate_index(trace: FdiTrace) -> int | None:
+    """The status whose estimate the report states, where :func:`evaluate` reads it: the first one at or
+    after the first confirmation that states a kind (else that confirmation); else the last status
+    carrying an estimate (a declaration not yet isolated); else None."""
+    iso = trace.isolated_thruster
+    if iso.any():
+        first = int(np.argmax(iso != 0))
+        stated = np.flatnonzero(trace.fault_kind[first:] != 0)
+        return first + int(stated[0]) if stated.size else first
+    carrying = np.flatnonzero(trace.fault_kind != 0)
+    return int(carrying[-1]) if carrying.size else None
+
+
+def _kind_ticks(ax: Axes) -> None:
+    ax.set_ylim(-0.5, len(FaultType) + 0.5)
+    ax.set_yticks(range(len(FaultType) + 1), ["none", *(k.value for k in FaultType)])
+
+
+def scheme_figure(data: BagData, ev: Events, path: Path) -> Path:
+    """What the scheme computes beside the paper's test: its sequential statistic against h (log scale), both
+    tests over their thresholds, which test declared, the estimated kind, magnitude and onset against the
+    truth, and the per-thruster excess and deficit scores."""
+    trace = data.fdi
+    t = trace.t_s
+    fault = data.fault
+    faulty = None if fault is None else fault.thruster
+    seq = sequential_mask(trace)
+    stat = np.where(seq, trace.statistic, np.nan)
+    h = np.where(seq, trace.statistic_threshold, np.nan)
+    h_last = float(h[seq][-1]) if seq.any() else math.nan
+    fig = new_figure(14.0)
+    grid = fig.subplot_mosaic(
+        [
+            ["run", "run"],
+            ["both", "both"],
+            ["by", "by"],
+            ["kind", "kind"],
+            ["mag", "onset"],
+            ["scores", "scores"],
+            ["bars", "bars"],
+        ],
+        height_ratios=[1.1, 1.2, 0.55, 0.8, 0.9, 1.1, 1.0],
+    )
+    zoom = _in(t, ev.zoom)
+    tz = t[zoom]
+
+    # LLRs span decades (near 0 fault-free, thousands once a fault acts): log scale, positive values only
+    ax = grid["run"]
+    ok = np.isfinite(stat) & (stat > 0)
+    if ok.any():
+        ax.semilogy(t[ok], stat[ok], lw=0.7, color="tab:orange", label="sequential statistic")
+        ax.semilogy(t[seq], h[seq], color=THRESHOLD_COLOR, ls="--", lw=1.0, label=f"h = {h_last:.4g}")
+        ax.set_ylim(bottom=1e-3 * h_last)
+        ax.legend(loc="lower right", ncol=3)
+    else:
+        ax.text(0.5, 0.5, "this scheme has no sequential statistic", transform=ax.transAxes, ha="center", color="0.5")
+    mark_onset(ax, ev.onset_s, ev.end_s, label=ok.any())
+    ax.set_xlim(float(t[0]), float(t[-1]))
+    ax.set_ylabel("statistic")
+    ax.set_title("(a) the scheme's sequential statistic (GLR: largest log-likelihood ratio) and its threshold h")
+
+    ax = grid["both"]
+    ratio_r = trace.residual_norm / trace.threshold
+    ratio_s = stat / h
+    for ratio, color, label in ((ratio_r, "tab:blue", "‖r(k)‖ / J_T (32)"), (ratio_s, "tab:orange", "statistic / h")):
+        keep = zoom & np.isfinite(ratio) & (ratio > 0)
+        if keep.any():
+            ax.semilogy(t[keep], ratio[keep], lw=1.2, marker=".", ms=3, color=color, label=label)
+    ax.axhline(1.0, color=THRESHOLD_COLOR, ls="--", lw=1.0, label="threshold (declares at 1)")
+    ax.set_ylabel("× its threshold")
+    ax.set_title("(b) both tests over their thresholds, log scale")
+
+    ax = grid["by"]
+    ax.step(tz, trace.detected_by[zoom], where="post", color="tab:purple", lw=1.5)
+    ax.set_ylim(-0.3, 2.4)
+    ax.set_yticks([0, 1, 2], ["none", "threshold (32)", "sequential"])
+    ax.set_ylabel("declared by")
+    ax.set_title("(c) which test declared")
+
+    ax = grid["kind"]
+    ax.step(tz, trace.fault_kind[zoom], where="post", color="black", lw=1.5, label="estimated kind")
+    if fault is not None:
+        code = wire.FAULT_TYPE_CODES[fault.type]
+        ax.axhline(code, color=ONSET_COLOR, ls=":", lw=1.2, label=f"injected kind = {fault.type.value}")
+    _kind_ticks(ax)
+    ax.set_ylabel("fault kind")
+    ax.set_title("(d) estimated fault kind of eq. (30)")
+    ax.legend(loc="upper left", ncol=2)
+
+    ax = grid["mag"]
+    m = trace.magnitude[zoom]
+    if np.isfinite(m).any():
+        ax.step(tz, m, where="post", color="black", lw=1.3, label="estimated c or ψ")
+    if fault is not None:
+        symbol = magnitude_symbol(fault.type)
+        ax.axhline(true_magnitude(fault), color=ONSET_COLOR, ls=":", lw=1.2, label=f"injected {symbol}")
+    ax.set_ylim(-0.05, 1.1)
+    ax.set_ylabel("c or ψ")
+    ax.set_title("(e) estimated magnitude")
+    ax.legend(loc="lower right", fontsize=7.5)
+
+    ax = grid["onset"]
+    o = trace.onset_estimate_s[zoom]
+    if np.isfinite(o).any():
+        ax.step(tz, o, where="post", color="black", lw=1.3, label="estimated onset")
+    if fault is not None:
+        ax.axhline(fault.onset_s, color=ONSET_COLOR, ls=":", lw=1.2, label="injected onset")
+    ax.set_ylabel("onset (s)")
+    ax.set_title("(f) estimated onset")
+    ax.legend(loc="lower right", fontsize=7.5)
+
+    ax = grid["scores"]
+    drawn = False
+    for i in range(8):
+        thick = faulty == i + 1
+        for values, ls in ((trace.excess_scores[zoom, i], "-"), (trace.deficit_scores[zoom, i], "--")):
+            keep = np.isfinite(values) & (values > 0)
+            if keep.any():
+                drawn = True
+                ax.semilogy(tz[keep], values[keep], ls=ls, lw=2.0 if thick else 0.8, color=f"C{i}")
+    if drawn:
+        for i in range(8):  # one legend entry per thruster; the line style tells excess from deficit
+            ax.plot([], [], color=f"C{i}", label=f"T{i + 1}")
+        ax.plot([], [], color="0.3", ls="-", label="excess")
+        ax.plot([], [], color="0.3", ls="--", label="deficit")
+        if math.isfinite(h_last):
+            ax.axhline(h_last, color=THRESHOLD_COLOR, ls=":", lw=1.0)
+            ax.set_ylim(bottom=1e-3 * h_last)  # scores of hypotheses far from the data fall to 1e-16: not of interest
+        ax.legend(loc="upper left", ncol=10, fontsize=7.5)
+    else:
+        ax.text(0.5, 0.5, "this scheme scores no hypothesis", transform=ax.transAxes, ha="center", color="0.5")
+    ax.set_ylabel("score")
+    ax.set_title("(g) per-thruster scores: excess thrust (stuck open, stuck at) and deficit (stuck closed, loss)")
+
+    for key in ("both", "by", "kind", "mag", "onset", "scores"):
+        ax = grid[key]
+        mark_onset(ax, ev.onset_s, ev.end_s, label=key == "both")
+        _shade_window(ax, ev, label=key == "both")
+        if ev.detection_s is not None:
+            ax.axvline(ev.detection_s, color="tab:purple", ls=":", lw=1.0, label="declared" if key == "both" else None)
+        ax.set_xlim(*ev.zoom)
+    grid["both"].legend(loc="upper left", ncol=3)
+    grid["scores"].set_xlabel("sim time t (s)")
+
+    ax = grid["bars"]
+    k = estimate_index(trace)
+    k = int(np.flatnonzero(zoom)[-1]) if k is None else k
+    x = np.arange(1, 9)
+    ax.bar(x - 0.2, trace.excess_scores[k], width=0.4, color="tab:red", label="excess")
+    ax.bar(x + 0.2, trace.deficit_scores[k], width=0.4, color="tab:blue", label="deficit")
+    if math.isfinite(h_last):
+        ax.axhline(h_last, color=THRESHOLD_COLOR, ls="--", lw=1.0, label=f"h = {h_last:.4g}")
+    ax.set_xticks(x, [f"T{i}" + (" (faulty)" if i == faulty else "") for i in x])
+    ax.set_ylabel("score")
+    ax.set_title(f"(h) scores at t = {t[k]:.1f} s (the estimate's instant, see report.md)")
+    ax.legend(loc="upper right", ncol=3)
     return save(fig, path)
 
 
@@ -417,8 +614,66 @@ def compare_with_result(fdi: FdiResult, result_json: Path) -> list[str]:
     except (OSError, ValueError) as err:
         raise ReportError(f"{result_json}: cannot read it ({err})") from None
     return [
-        f"{k}: bag {v!r}, result.json {recorded.get(k)!r}" for k, v in fdi.as_dict().items() if recorded.get(k) != v
+        f"{k}: bag {v!r}, result.json {recorded.get(k)!r}"
+        for k, v in fdi.as_dict().items()
+        if not _same(recorded.get(k), v)
     ]
+
+
+def _same(a: object, b: object) -> bool:
+    """Equal, a NaN equal to a NaN: a scheme without the threshold test (32) records J_T as NaN on both sides."""
+    both_nan = isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)
+    return both_nan or a == b
+
+
+def scheme_rows(data: BagData, fdi: FdiResult) -> list[tuple[str, str]]:
+    """The summary rows of what the scheme computes beside the paper's test (one row when it computes nothing).
+
+    The kind, magnitude and errors are :func:`evaluate`'s (read when the kind is first stated at or after
+    the first confirmation, as ``result.json`` has them); the onset estimate is the status's at that instant.
+    """
+    trace = data.fdi
+    detected = np.flatnonzero(trace.detected)
+    by = int(trace.detected_by[detected[0]]) if detected.size else 0
+    rows = [("declared by", detected_by_name(by) if by else "-")]
+    if not has_scheme_outputs(trace):
+        return [*rows, ("sequential test, fault estimate", "none in this scheme")]
+    seq = sequential_mask(trace)
+    h = float(trace.statistic_threshold[seq][-1]) if seq.any() else math.nan
+    k = estimate_index(trace) if trace.isolated_thruster.any() else None
+    onset = math.nan if k is None else float(trace.onset_estimate_s[k])
+    kind = None if fdi.fault_kind is None else FaultType(fdi.fault_kind)
+    magnitude = "-" if fdi.magnitude is None else f"{magnitude_symbol(kind)} = {fdi.magnitude:.4g}"
+    return [
+        *rows,
+        ("sequential test threshold h", _num(h, ".6g")),
+        ("max fault-free statistic", _num(fdi.max_fault_free_statistic, ".6g")),
+        ("max statistic while the fault is active", _num(max_active_statistic(trace, data.fault), ".6g")),
+        ("estimated fault kind", "-" if kind is None else kind.value),
+        ("estimated magnitude", magnitude),
+        ("estimated onset (s)", _num(onset, ".3f")),
+        ("estimated kind correct", _yes(fdi.kind_correct)),
+        ("magnitude error, absolute", _num(fdi.magnitude_error, ".4g")),
+        ("onset error, estimated - true (s)", _num(fdi.onset_error_s, "+.3f")),
+    ]
+
+
+def estimate_line(data: BagData) -> list[str]:
+    """The paragraph stating the scheme's estimate against the injected fault; none for a scheme without
+    outputs of its own, or without an estimate on a fault-free run."""
+    trace = data.fdi
+    if not has_scheme_outputs(trace):  # the paper's scheme estimates nothing: its row says so already
+        return []
+    k = estimate_index(trace)
+    if k is None:
+        if data.fault is None:
+            return []
+        return [f"**Estimate against the truth**: {comparison_text(0, math.nan, math.nan, data.fault)}.", ""]
+    when = "the confirmed kind" if trace.isolated_thruster[k] else "the last estimate, not isolated"
+    text = comparison_text(
+        int(trace.fault_kind[k]), float(trace.magnitude[k]), float(trace.onset_estimate_s[k]), data.fault
+    )
+    return [f"**Estimate against the truth** (at t = {trace.t_s[k]:.1f} s, {when}): {text}.", ""]
 
 
 def summary_markdown(
@@ -452,10 +707,12 @@ def summary_markdown(
         ("max fault-free ‖r‖ (m)", _num(fdi.max_fault_free_norm, ".6g")),
         ("threshold J_T (m)", _num(fdi.threshold, ".6g")),
         ("max ‖r‖ while the fault is active (m)", _num(max_active_norm(data.fdi, data.fault), ".6g")),
+        *scheme_rows(data, fdi),
     ]
     if scenario is not None:
         s = scenario.fdi
         rows += [
+            ("FDI scheme", s.scheme),
             ("FDI design, isolation rule", f"{s.design}, {s.isolation} ({s.combination})"),
             ("N, N_c (samples)", f"{s.window_samples}, {s.confirmation_samples}"),
         ]
@@ -476,9 +733,12 @@ def summary_markdown(
         "|---|---|",
         *(f"| {k} | {v} |" for k, v in rows),
         "",
+        *estimate_line(data),
     ]
     captions = {
         "fdi.png": "Residual norm with J_T, decision signal, confirmation window (green), σ_j(k) and isolation scores",
+        "scheme.png": "The scheme's sequential statistic against h, which test declared, its estimated kind, magnitude "
+        "and onset against the truth, and its per-thruster scores",
         "trajectory.png": "Approach in target LVLH (truth)",
         "thrusters.png": "Thruster commands and delivered thrust, commanded wrench",
         "nav_error.png": "NAV solution minus truth",
@@ -506,8 +766,10 @@ def render_bag_report(bag: Path, run_dir: Path | None, out: Path) -> list[Path]:
     ev = events(data, None if scenario is None else scenario.fdi.confirmation_samples)
     out.mkdir(parents=True, exist_ok=True)
     with styled():
-        figures = [
-            fdi_figure(data, ev, scenario, out / "fdi.png"),
+        figures = [fdi_figure(data, ev, scenario, out / "fdi.png")]
+        if has_scheme_outputs(data.fdi):  # a paper-only scheme: every panel of it would be empty
+            figures.append(scheme_figure(data, ev, out / "scheme.png"))
+        figures += [
             trajectory_figure(data, ev, scenario, out / "trajectory.png"),
             thrusters_figure(data, ev, out / "thrusters.png"),
             nav_error_figure(data, ev, out / "nav_error.png"),

@@ -18,7 +18,7 @@ from mcap.reader import make_reader
 
 from msr_common import topics
 from msr_common.scenario import load_scenario
-from msr_fdi_node.fdi import fdi_from_scenario
+from msr_fdi_node.schemes import scheme_from_scenario
 from msr_orchestrator.bag.writer import BagWriter
 from msr_orchestrator.graph.launch import GraphRun
 from msr_orchestrator.studies.campaign.runner import run_campaign
@@ -87,7 +87,7 @@ def fdi_timing(scenario_path: Path, overrides: list[str], speed: float, work: Pa
 def fast_path_rtf(scenario_path: Path, overrides: list[str]) -> dict[str, float]:
     """Real-time factor of the in-process fast path (flight + FDI) on one core."""
     s = load_scenario(scenario_path, overrides=overrides)
-    fdi = fdi_from_scenario(s)  # the design is made once per campaign (cached), so it is not timed
+    fdi = scheme_from_scenario(s)  # the design is made once per campaign (cached), so it is not timed
     t0 = time.perf_counter()
     flight = fly(s)
     t1 = time.perf_counter()

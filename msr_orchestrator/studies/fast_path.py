@@ -5,7 +5,8 @@ t_k - latency) -> GNC command for [t_k, t_k + Ts) -> FDI status from that NAV sa
 command stamped at its measurement instant -> the dynamics integrates to t_{k+1} with the
 command. Times go through the same integer-nanosecond stamps as the messages, and commands
 lose their wrench as they do on the wire (the dynamics never reads it), so for the same
-scenario and seed the FDI statuses equal the graph's bit for bit.
+scenario and seed the FDI statuses equal the graph's bit for bit, whichever scheme
+``fdi.scheme`` names (the FDI node builds it the same way, :mod:`msr_fdi_node.schemes`).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from msr_fdi_node.evaluation import FdiResult, evaluate
 from msr_fdi_node.fdi import fdi_from_scenario
 from msr_fdi_node.gate import CommandMatcher
 from msr_fdi_node.scheme import FdiScheme
+from msr_fdi_node.schemes import scheme_from_scenario
 from msr_gnc_node.gnc import Gnc
 from msr_gnc_node.nav_model import NavModel
 
@@ -116,5 +118,20 @@ def replay_fdi(flight: Flight, fdi: FdiScheme) -> FdiRun:
 
 
 def run_inprocess(scenario: Scenario, design: Design | None = None, threshold_m: float | None = None) -> FdiRun:
-    """Fly ``scenario`` and run its FDI (or the given design and J_T), as the node graph does."""
-    return replay_fdi(fly(scenario), fdi_from_scenario(scenario, design=design, threshold_m=threshold_m))
+    """Fly ``scenario`` and run its FDI scheme (``fdi.scheme``), as the node graph does.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The flight, and the scheme it names (:func:`msr_fdi_node.schemes.scheme_from_scenario`).
+    design : Design, optional
+        Runs the paper's scheme (:class:`msr_fdi_node.fdi.Fdi`) with this residual generator instead,
+        whatever ``fdi.scheme`` says: the argument belongs to that scheme.
+    threshold_m : float, optional
+        Likewise the paper's scheme, with this J_T (m) instead of ``fdi.threshold_m``.
+    """
+    if design is None and threshold_m is None:
+        scheme = scheme_from_scenario(scenario)
+    else:
+        scheme = fdi_from_scenario(scenario, design=design, threshold_m=threshold_m)
+    return replay_fdi(fly(scenario), scheme)

@@ -1,9 +1,11 @@
-"""msr-campaign: one row per run, failures recorded, resumable, aggregates that match the rows."""
+"""msr-campaign: one row per run and scheme from one flight, failures recorded, resumable, seed sets, and
+aggregates that match the rows (the 1 N s rule, the false-alarm exposure, the per-scheme sweep)."""
 
 from __future__ import annotations
 
 import csv
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -12,9 +14,26 @@ from pathlib import Path
 
 import pytest
 
-from msr_orchestrator.studies.campaign import engines, runner
+from msr_common.scenario import load_scenario
+from msr_fdi_node.design import cached_design
+from msr_fdi_node.fdi import Fdi
+from msr_fdi_node.schemes import SchemeInputs
+from msr_orchestrator.studies.campaign import aggregates, engines, runner
+from msr_orchestrator.studies.campaign.spec import enumerate_runs, load_spec
 
-SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "stuck_open.yaml"
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIO = ROOT / "scenarios" / "stuck_open.yaml"
+HALF = f"{__name__}:HalfThreshold"
+"""A user's scheme, importable wherever this folder is on the path (pytest puts it there; forked workers
+inherit it, dask's spawned ones get it from PYTHONPATH)."""
+
+
+class HalfThreshold(Fdi):
+    """The scenario's own FDI at half its J_T: a second scheme that reads the same flight differently."""
+
+    def __init__(self, inputs: SchemeInputs) -> None:
+        settings = inputs.settings.model_copy(update={"threshold_m": inputs.settings.threshold_m / 2})
+        super().__init__(settings, cached_design(inputs.model))
 
 
 def _spec(tmp_path: Path, thrusters: str = "[1, 5]", free: int = 1) -> Path:
@@ -29,6 +48,21 @@ def _spec(tmp_path: Path, thrusters: str = "[1, 5]", free: int = 1) -> Path:
         "  duration_s: 20.0\n"
         "  seeds: {first: 1, count: 1}\n"
         f"fault_free_seeds: {{first: 101, count: {free}}}\n"
+    )
+    return spec
+
+
+def _split_spec(tmp_path: Path, selection: str = "{first_seed: 1, fault_free_runs: 1}") -> Path:
+    """Two schemes, a selection set and a validation set of one stuck-open run on thruster 1 and one fault-free."""
+    spec = tmp_path / "split.yaml"
+    spec.write_text(
+        f"base: {SCENARIO}\n"
+        "overrides: [time.duration_s=80]\n"
+        f"schemes: [paper, '{HALF}']\n"
+        "faults: {thrusters: [1], kinds: [{type: stuck_open}], onsets_s: [50.0], duration_s: 20.0}\n"
+        "seed_sets:\n"
+        f"  selection: {selection}\n"
+        "  validation: {first_seed: 11, fault_runs_per_case: 1, fault_free_runs: 1}\n"
     )
     return spec
 
@@ -50,21 +84,22 @@ def test_a_small_campaign_writes_one_row_per_run_and_its_aggregates(tmp_path: Pa
     assert rows["fault_free-s101"]["false_alarm"] == "False" and rows["fault_free-s101"]["correct"] == ""
     text = (out / "aggregates.md").read_text()
     assert "| detection rate | 2/2 = 1.000 |" in text and "| false alarms, fault-free runs | 0/1 runs" in text
-    # the sweep at the scenario's own J_T agrees with what the FDI did; far above it, nothing is detected
-    assert "| 1 | 0.0135 | 1.000 | 0/1 |" in text
+    # the sweep at the scheme's own thresholds (J_T, and h when the scheme has the GLR) agrees with what it did;
+    # both fault runs fly seed 1, one fault-free flight before their onset
+    assert re.search(r"^\| 1 \| 0\.0135(, [0-9.]+)? \| 1\.000 \| 0/1 \| 0/1 \|", text, re.MULTILINE)
     assert all(float(r["max_fault_norm"]) > 0.0135 for k, r in rows.items() if k.startswith("stuck_open"))
     assert (out / "spec.yaml").read_text() == (tmp_path / "spec.yaml").read_text()
 
 
 def test_a_failing_run_is_recorded_and_does_not_stop_the_campaign(tmp_path: Path, monkeypatch) -> None:
-    real = engines.run_inprocess
+    real = engines.fly
 
     def flaky(scenario):
         if scenario.fault is not None and scenario.fault.thruster == 5:
             raise RuntimeError("injected failure")
         return real(scenario)
 
-    monkeypatch.setattr(engines, "run_inprocess", flaky)
+    monkeypatch.setattr(engines, "fly", flaky)
     out = tmp_path / "out"
     assert runner.main([str(_spec(tmp_path)), "--out", str(out)]) == 0
     rows = {r["run_id"]: r for r in _rows(out)}
@@ -110,6 +145,12 @@ def test_an_interrupted_campaign_resumes_without_redoing_finished_runs(tmp_path:
         ("base: x.yaml\nfault_free_seeds: {first: 1, count: 0}\n", "fault_free_seeds.count"),
         ("base: x.yaml\nbogus: 1\nfault_free_seeds: {first: 1, count: 1}\n", "bogus"),
         ("base: x.yaml\n", "nothing to run"),
+        (
+            "base: x.yaml\nseed_sets: {selection: {first_seed: 1, fault_free_runs: 5}, "
+            "validation: {first_seed: 5, fault_free_runs: 5}}\n",
+            "validation seeds 5..9 (seed_sets.validation.first_seed=5",
+        ),
+        ("base: x.yaml\nschemes: [paper, paper]\nfault_free_seeds: {first: 1, count: 1}\n", "schemes.1='paper'"),
     ],
 )
 def test_invalid_specs_exit_2_naming_the_field(tmp_path: Path, text: str, named: str, capsys) -> None:
@@ -122,14 +163,188 @@ def test_invalid_specs_exit_2_naming_the_field(tmp_path: Path, text: str, named:
     assert named in capsys.readouterr().err
 
 
-def test_the_dask_engine_on_a_local_cluster_gives_the_local_rows(tmp_path: Path) -> None:
-    spec = _spec(tmp_path)
+def test_the_dask_engine_on_a_local_cluster_gives_the_local_rows(tmp_path: Path, monkeypatch) -> None:
+    spec = _split_spec(tmp_path)
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")]))
     assert runner.main([str(spec), "--out", str(tmp_path / "local"), "--workers", "2"]) == 0
     assert runner.main([str(spec), "--out", str(tmp_path / "dask"), "--engine", "dask", "--workers", "2"]) == 0
 
-    def comparable(out: Path) -> dict[str, dict[str, str]]:
-        return {r["run_id"]: {k: v for k, v in r.items() if k != "wall_s"} for r in _rows(out)}
+    def comparable(out: Path) -> dict[tuple[str, str], dict[str, str]]:
+        return {(r["run_id"], r["scheme"]): {k: v for k, v in r.items() if k != "wall_s"} for r in _rows(out)}
 
     local, dask = comparable(tmp_path / "local"), comparable(tmp_path / "dask")
-    assert len(local) == 3 and local == dask  # row for row, every field but the wall time
+    assert len(local) == 6 and local == dask  # row for row, every field but the wall time
+    assert all(r["status"] == "ok" for r in local.values())
     assert (tmp_path / "local" / "aggregates.md").read_text() == (tmp_path / "dask" / "aggregates.md").read_text()
+
+
+def test_each_run_flies_once_and_gives_one_row_per_scheme(tmp_path: Path, monkeypatch) -> None:
+    spec, base = load_spec(_split_spec(tmp_path))
+    (run,) = [r for r in enumerate_runs(spec) if r.seed_set == "validation" and r.thruster == 1]
+    flown = []
+    real = engines.fly
+
+    def counted(scenario):
+        flown.append(scenario)
+        return real(scenario)
+
+    monkeypatch.setattr(engines, "fly", counted)
+    paper, half = engines.execute(base, run)
+    assert len(flown) == 1
+    assert (paper["scheme"], half["scheme"]) == ("paper", HALF) and paper["status"] == half["status"] == "ok"
+    for column in ("run_id", "seed_set", "seed", "max_fault_free_norm", "max_fault_norm", "deficit_impulse_ns"):
+        assert paper[column] == half[column], column  # one flight, its residuals read at two thresholds
+    assert half["threshold"] == paper["threshold"] / 2
+    assert paper["deficit_impulse_ns"] > 0.0 and paper["fault_free_s"] == 19.9  # armed 30.1 s to the onset at 50 s
+    # the thruster's on-times while the fault is active, at 22 N, from an independent flight of the same run
+    flight = real(load_scenario(base, overrides=list(run.overrides), seed=run.seed))
+    on = sum(c.on_times_s[0] for c in flight.commands if 50.0 <= c.t_s < 70.0 - 1e-9)
+    assert paper["deficit_impulse_ns"] == pytest.approx(22.0 * on, abs=1e-9)
+
+
+def test_split_seeds_and_schemes_give_their_rows_and_resume_scheme_by_scheme(tmp_path: Path) -> None:
+    spec, out = _split_spec(tmp_path), tmp_path / "out"
+    assert runner.main([str(spec), "--out", str(out), "--workers", "2"]) == 0
+    rows = _rows(out)
+    assert sorted((r["run_id"], r["scheme"], r["seed_set"]) for r in rows) == sorted(
+        (run, scheme, seed_set)
+        for run, seed_set in [
+            ("fault_free-s1", "selection"),
+            ("stuck_open-t1-on50-s11", "validation"),
+            ("fault_free-s12", "validation"),
+        ]
+        for scheme in ("paper", HALF)
+    )
+    text = (out / "aggregates.md").read_text()
+    assert "seeds: selection 1; validation 11-12. Every figure below is from the validation seeds only" in text
+    assert f"| figure | paper | {HALF} |" in text and (out / "roc.png").read_bytes()[:4] == b"\x89PNG"
+    # the sweep at half the paper's J_T predicts what the scheme at half J_T did on the same flights
+    paper = [r for r in rows if r["scheme"] == "paper" and r["seed_set"] == "validation"]
+    half = [r for r in rows if r["scheme"] == HALF and r["seed_set"] == "validation"]
+    (point,) = aggregates.scheme_sweep(paper, factors=(0.5,))
+    alarms = aggregates.FalseAlarms.of(half)
+    assert (point.free_alarms, point.onset_alarms) == (alarms.free_alarms, alarms.onset_alarms)
+    assert point.detection_rate == sum(r["detection_time_s"] != "" for r in half if r["thruster"]) / 1
+    # a run that lost one scheme's row gets that row again, and nothing else is redone
+    kept = [r for r in rows if not (r["run_id"] == "fault_free-s12" and r["scheme"] == HALF)]
+    with (out / "results.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=runner.COLUMNS)
+        writer.writeheader()
+        writer.writerows(kept)
+    assert runner.main([str(spec), "--out", str(out), "--workers", "2"]) == 0
+    again = _rows(out)
+    assert again[: len(kept)] == kept and len(again) == len(rows)
+    assert (again[-1]["run_id"], again[-1]["scheme"]) == ("fault_free-s12", HALF)
+
+
+def test_a_scheme_that_cannot_be_built_stops_the_campaign_before_it_starts(tmp_path: Path, capsys) -> None:
+    spec = _split_spec(tmp_path)
+    spec.write_text(spec.read_text().replace(HALF, f"{__name__}:NoSuchScheme"))
+    assert runner.main([str(spec), "--out", str(tmp_path / "out")]) == 2
+    assert "schemes.1=" in capsys.readouterr().err and not (tmp_path / "out" / "results.csv").exists()
+
+
+def _row(run_id: str, seed: int, seed_set: str = "validation", **cells: object) -> dict[str, str]:
+    """A results.csv row as read back: every column a string, a fault-free paper run unless ``cells`` say."""
+    row = {c: "" for c in runner.COLUMNS} | {
+        "run_id": run_id,
+        "scheme": "paper",
+        "seed_set": seed_set,
+        "status": "ok",
+        "seed": str(seed),
+        "detected": "False",
+        "false_alarm": "False",
+        "detection_late": "False",
+        "isolation_late": "False",
+        "threshold": "0.0135",
+        "max_fault_free_norm": "0.01",
+        "fault_free_s": "1370.0",
+        "armed_before_onset_s": "1370.0",
+        "sim_s": "1400.0",
+    }
+    return row | {k: str(v) for k, v in cells.items()}
+
+
+def _fault(run_id: str, seed: int, kind: str, impulse: float, detected: bool, onset: float = 1200.0) -> dict[str, str]:
+    value = {"loss_of_efficiency": 0.5}.get(kind, "")
+    return _row(
+        run_id,
+        seed,
+        thruster=1,
+        fault_type=kind,
+        value=value,
+        onset_s=onset,
+        duration_s=60.0,
+        detected=detected,
+        detection_time_s=1.5 if detected else "",
+        max_fault_norm=0.02 if detected else 0.011,
+        deficit_impulse_ns=impulse,
+        correct=False,
+        fault_free_s=onset - 30.0,
+        armed_before_onset_s=onset - 30.0,
+    )
+
+
+def test_deficit_faults_under_one_newton_second_are_counted_apart() -> None:
+    rows = [
+        _fault("a", 1, "stuck_closed", 0.5, detected=False),  # apart
+        _fault("b", 2, "loss_of_efficiency", 0.99, detected=True),  # apart, and detected
+        _fault("c", 3, "stuck_closed", 1.0, detected=False),  # 1 N s is not less than 1 N s: it counts
+        _fault("d", 4, "stuck_open", 0.2, detected=True),  # not a deficit: it counts
+        _row("e", 5),
+    ]
+    text = aggregates.aggregates_markdown(rows, 5)
+    assert "| detection rate | 1/2 = 0.500 |" in text and "| missed detections | 1 |" in text
+    assert "| deficit runs under 1 N s, counted apart (detected) | 2 (1) |" in text
+    # per kind: the runs that count, and the ones apart with their detections
+    assert "| paper | type stuck_closed | 1 | 0 | 0.000 |" in text and text.count("| 1 (0) |") == 1
+    assert "| paper | type loss_of_efficiency 0.5 | 0 | 0 | - |" in text and text.count("| 1 (1) |") == 1
+    # the sweep leaves them out too: of c and d, only d reaches J_T
+    (point,) = aggregates.scheme_sweep(rows, factors=(1.0,))
+    assert point.detection_rate == 0.5
+
+
+def test_false_alarms_count_each_seeds_fault_free_flight_once_and_only_from_validation() -> None:
+    rows = [
+        # seed 5: fault runs fly the same until their onsets; the later one's fault-free part holds the earlier's
+        _fault("f5-600", 5, "stuck_open", 2.0, True, onset=600.0),
+        _fault("f5-1200", 5, "stuck_open", 2.0, False, onset=1200.0)
+        | {"false_alarm": "True", "fault_free_s": "970.0", "max_fault_free_norm": "0.014"},
+        # seed 6: its fault-free run holds its fault run's pre-onset part
+        _fault("f6-900", 6, "stuck_open", 2.0, True, onset=900.0),
+        _row("ff6", 6),
+        _row("ff7", 7, seed_set="selection", false_alarm=True, fault_free_s=100.0, max_fault_free_norm=0.05),
+    ]
+    alarms = aggregates.FalseAlarms.of([r for r in rows if r["seed_set"] == "validation"])
+    assert (alarms.free_alarms, alarms.free_runs, alarms.onset_alarms, alarms.onset_runs) == (0, 1, 1, 1)
+    assert alarms.hours == pytest.approx((970.0 + 1370.0) / 3600.0)
+    text = aggregates.aggregates_markdown(rows, 5)
+    assert "seeds: selection 7; validation 5-6." in text
+    figure = "| false alarms per hour of fault-free flight, 95 % upper bound |"
+    assert f"{figure} 1 in 0.65 h = 1.5385, upper 7.2983 |" in text  # chi2(0.95; 4) / 2 / 0.65 h
+    assert "| largest armed fault-free ‖r‖ (m) | 0.014 |" in text  # the selection run's 0.05 judges nothing
+    assert "| paper | 1 | 1 | 0.05 | - | 1 in 0.03 h |" in text  # but it is in the selection table
+    # the sweep: at J_T the alarm ends seed 5's exposure at 1000 s; at 2 J_T there is none, and it runs to 1200 s
+    at_j, at_2j = aggregates.scheme_sweep([r for r in rows if r["seed_set"] == "validation"], factors=(1.0, 2.0))
+    assert (at_j.onset_alarms, at_j.false_alarms_per_hour) == (1, pytest.approx(3600.0 / (970.0 + 1370.0)))
+    assert (at_2j.onset_alarms, at_2j.upper95_per_hour) == (0, pytest.approx(2.9957 * 3600.0 / 2540.0, rel=1e-4))
+
+
+def test_the_shipped_comparison_specs_reach_300_hours_on_seeds_disjoint_from_the_selection() -> None:
+    compare, base = load_spec(ROOT / "scenarios" / "campaigns" / "compare_schemes.yaml")
+    selection, _ = load_spec(ROOT / "scenarios" / "campaigns" / "compare_schemes_selection.yaml")
+    validation = enumerate_runs(compare)
+    assert compare.schemes == ["paper", "paper+glr"] and selection.schemes == ["paper", "glr", "paper+glr"]
+    assert {r.seed_set for r in validation} == {"validation"} and {r.seed_set for r in enumerate_runs(selection)} == {
+        "selection"
+    }
+    assert not {r.seed for r in validation} & {r.seed for r in enumerate_runs(selection)}
+    faulty = [r for r in validation if r.thruster is not None]
+    cases = {(r.thruster, r.fault_type, r.value, r.onset_s) for r in faulty}
+    kinds = {("stuck_open", None), ("stuck_closed", None), ("stuck_at", 0.5), ("loss_of_efficiency", 0.5)}
+    assert cases == {(t, k, v, on) for t in range(1, 9) for k, v in kinds for on in (600.0, 900.0, 1200.0)}
+    assert len(faulty) == 5 * len(cases) and all(r.onset_s + r.duration_s >= 1400.0 for r in faulty)  # stays stuck
+    # armed fault-free flight: every test arms 30 s after the start, the last status ends the run
+    end = load_scenario(base, overrides=list(validation[0].overrides), seed=validation[0].seed).time.duration_s
+    hours = sum((end if r.thruster is None else r.onset_s) - 30.0 - 0.1 for r in validation) / 3600.0
+    assert hours >= 300.0

@@ -83,6 +83,14 @@ def _status(k: int) -> FdiSample:
         validity=k % 2,
         candidate=4,
         armed=k > 1,
+        statistic=math.nan if k == 0 else 7.5 * k,  # NaN (no statistic) must survive too
+        statistic_threshold=20.0,
+        detected_by=2 if k > 2 else 0,
+        fault_kind=k % 5,
+        magnitude=math.nan if k < 3 else 0.25 * k,
+        onset_estimate_s=math.nan if k < 3 else 0.1 * k - 1.0,
+        excess_scores=RNG.normal(size=8),
+        deficit_scores=RNG.normal(size=8),
     )
 
 
@@ -96,8 +104,11 @@ def test_fdi_statuses_decode_to_the_trace_of_their_records() -> None:
         if name != "candidate":
             np.testing.assert_array_equal(getattr(from_msgs, name), getattr(from_samples, name), err_msg=name)
     assert from_msgs.sigma.shape == (5, 3) and from_msgs.correlations.shape == (5, 8)
+    assert from_msgs.excess_scores.shape == from_msgs.deficit_scores.shape == (5, 8)
     one = wire.fdi_sample(msgs[4])
     assert math.isnan(one.t_s) and one.sigma == (4, 2, 1) and one.isolated_thruster == 3 and one.armed
+    assert (one.statistic, one.detected_by, one.fault_kind, one.magnitude) == (30.0, 2, 4, 1.0)
+    assert math.isnan(wire.fdi_sample(msgs[0]).statistic) and math.isnan(wire.fdi_sample(msgs[0]).magnitude)
     with pytest.raises(ValueError, match="one time per status"):
         FdiTrace.from_samples(samples, t[:4])
 

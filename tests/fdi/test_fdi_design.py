@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import control
@@ -10,7 +11,15 @@ import pytest
 from scipy.linalg import expm
 
 from msr_common.scenario import load_scenario
-from msr_fdi_node.design import design_inputs, improved_criterion, improved_design, paper_design, plain_design
+from msr_fdi_node.design import (
+    BAND_RADPS,
+    design_inputs,
+    improved_criterion,
+    improved_design,
+    paper_design,
+    plain_design,
+)
+from msr_fdi_node.design_table import band_criterion_bound, decoupled, markdown
 from msr_fdi_node.frequency import freqresp_batch
 from msr_fdi_node.model import cw_model, pade_augmentation
 from msr_fdi_node.residual_generator import ResidualGenerator
@@ -137,10 +146,62 @@ def test_improved_beats_paper_on_its_criterion(scenario, designs):
     assert designs["improved"].report.fault_to_delay_band == pytest.approx(j_imp, rel=5e-3)
 
 
-def test_report_text_mentions_non_decoupling(designs):
-    text = designs["paper"].report.text()
-    assert "NOT reached" in text and "||G_rd||inf" in text
-    assert "n/a" in designs["plain"].report.text()
+def _line(text: str, label: str) -> str:
+    """The rest of the one report line that starts (after indentation) with ``label``."""
+    (line,) = [x.strip() for x in text.splitlines() if x.strip().startswith(label)]
+    return line[len(label) :].strip()
+
+
+def _cells(table: str) -> list[list[str]]:
+    """A markdown table's rows as lists of cells (split on the pipes that are not escaped)."""
+    return [[c.strip() for c in re.split(r"(?<!\\)\|", x)[1:-1]] for x in table.splitlines() if x.startswith("|")]
+
+
+def test_report_text_states_what_its_numbers_say(designs):
+    """The report's decoupling claim, read from its text, agrees with its numbers; the numbers themselves are
+    checked against what no design can beat (G_rd = G_rf φ, tests/fdi/test_fdi_delay_identity.py)."""
+    for kind, d in designs.items():
+        rep, text = d.report, d.report.text()
+        # every printed distance of (24) and ‖G_rd‖∞ is the report's own number
+        printed = _line(text, "distance of wanted left eigenvectors (rows of H) from span{K_i}:")
+        distances = [float(v) for v in printed.split("(")[0].split(",")]
+        assert np.allclose(distances, rep.wanted_distances, rtol=0, atol=5e-5), kind
+        grd = _line(text, "||G_rd||inf =")
+        if rep.grd_hinf is None:
+            assert grd.startswith("n/a") and decoupled(rep) is None, kind
+            assert rep.c_ed_max_abs is None and rep.fault_to_delay_band is None, kind
+            continue
+        assert float(grd.split()[0]) == pytest.approx(rep.grd_hinf[0], rel=1e-5), kind
+        # Theorem 1's G_rd = 0 is reached only if the wanted eigenvectors are assignable and G_rd vanishes;
+        # the text must say "NOT reached" exactly when the numbers say so
+        reached = float(np.max(rep.wanted_distances)) <= 1e-9 and rep.grd_hinf[0] <= 1e-9 * rep.grf_hinf[0]
+        assert decoupled(rep) is reached
+        assert ("G_rd = 0 is NOT reached" in text) is (not reached), kind
+        assert not reached and float(np.max(rep.wanted_distances)) > 0.85, kind
+        # the smallest ‖G_rd‖∞ any L, W can have for this fault gain: |φ(jω)| σ_max(G_rf(jω)) at every ω
+        H = d.W @ d.C_model
+        w = np.concatenate([np.logspace(-4, 3, 3000), [BAND_RADPS]])
+        tau0 = rep.tau0_s
+        phi = np.abs((4 / tau0) * w / np.sqrt(w**2 + (2 / tau0) ** 2))
+        floor = np.max(phi * _sweep(d.A_obs, d.Ef, H, w))
+        assert floor > 1e-4  # > 0: no residual that sees the faults is blind to the delay
+        assert rep.grd_hinf[0] >= floor * (1 - 1e-9), kind
+        assert rep.grd_hinf[0] == pytest.approx(floor, rel=1e-4), kind  # and G_rd = G_rf φ reaches it
+        # design-independent: ‖G_rd‖∞ >= |φ(jω_b)| min_{ω<=ω_b} σ_min(G_rf), so J <= 1/|φ(jω_b)| for every L, W
+        phi_b = (4 / tau0) * BAND_RADPS / np.hypot(BAND_RADPS, 2 / tau0)
+        assert band_criterion_bound(rep) == pytest.approx(1 / phi_b, rel=1e-14)
+        assert rep.grd_hinf[0] >= phi_b * rep.grf_band_min[0] * (1 - 1e-9), kind
+        assert rep.fault_to_delay_band <= band_criterion_bound(rep) * (1 + 1e-9), kind
+    # the design table prints these verdicts and bounds, not literals
+    table = markdown({k: d.report for k, d in designs.items()})
+    cells_of = {row[0]: row[1:] for row in _cells(table)}
+    expected = [{None: "-", True: "reached", False: "not reached"}[decoupled(d.report)] for d in designs.values()]
+    assert cells_of["G_rd = 0 (Theorem 1)"] == expected
+    (label,) = [k for k in cells_of if k.startswith("its bound for any L, W")]
+    cells = cells_of[label]
+    for cell, d in zip(cells, designs.values(), strict=True):
+        bound = band_criterion_bound(d.report)
+        assert cell == ("-" if bound is None else f"{bound:.4f} ({d.report.fault_to_delay_band / bound:.1%})")
 
 
 def test_tustin_sampling_equals_python_control(designs):

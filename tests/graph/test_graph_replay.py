@@ -36,7 +36,11 @@ def _statuses(bag: Path) -> tuple[list[bytes], dict[str, int]]:
 
 def test_rerun_reproduces_and_a_new_threshold_changes_the_fdi(tmp_path: Path) -> None:
     run = run_msr(
-        "stuck_open.yaml", tmp_path / "run", "--set", "time.duration_s=60", "--set", "fault.onset_s=40", "--json"
+        "stuck_open.yaml",
+        tmp_path / "run",
+        *("--set", "time.duration_s=60", "--set", "fault.onset_s=40"),
+        *("--set", "fdi.scheme=paper"),  # J_T alone declares (paper+glr would declare by its GLR as well)
+        "--json",
     )
     assert run.returncode == 0, run.stderr
     recorded, counts = _statuses(tmp_path / "run" / "bag")

@@ -129,7 +129,13 @@ def test_signals_stop_the_run_and_keep_the_bag(tmp_path: Path, sig: signal.Signa
 def _status_bits(m) -> tuple:
     """Every field of a status as exact bits (NaN included), without the CDR padding bytes, which
     rclpy's own serializer leaves uninitialised."""
-    floats = np.array([m.residual_norm, m.threshold, *m.residual, *m.correlations], dtype=np.float64)
+    floats = np.array(
+        [
+            m.residual_norm, m.threshold, *m.residual, *m.correlations, m.statistic, m.statistic_threshold,
+            m.magnitude, m.onset_estimate_s, *m.excess_scores, *m.deficit_scores,
+        ],
+        dtype=np.float64,
+    )  # fmt: skip
     return (
         m.header.stamp.sec,
         m.header.stamp.nanosec,
@@ -140,6 +146,8 @@ def _status_bits(m) -> tuple:
         int(m.isolated_thruster),
         bool(m.confirmed),
         int(m.validity),
+        int(m.detected_by),
+        int(m.fault_kind),
     )
 
 

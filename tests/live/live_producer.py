@@ -40,6 +40,9 @@ POSITION_M = (-12.0, 0.0, -5.0)  # range 13 m
 VELOCITY_MPS = (0.024, 0.0, 0.01)  # closing at -(p . v) / |p| = 0.338 / 13 = 0.026 m/s
 THRESHOLD_M = 0.0135
 THRUSTER = 3
+STATISTIC_THRESHOLD = 20.0  # h of the producer's sequential test
+MAGNITUDE = 0.48  # the estimated c of its stuck-at estimate (the truth: c = 0.5)
+ONSET_ESTIMATE_S = 1000.2  # its estimated onset (the truth: 1000 s)
 
 
 def step_of(t_ns: int) -> int:
@@ -47,7 +50,8 @@ def step_of(t_ns: int) -> int:
 
 
 def status_for(k: int) -> FdiStatus:
-    """The FDI status of step k: ‖r‖ = 0.0005 (k mod 40) m, detected, thruster 3 confirmed."""
+    """The FDI status of step k: ‖r‖ = 0.0005 (k mod 40) m, detected, thruster 3 confirmed; the sequential
+    statistic 1.5 (k mod 40) against h = 20, declared by it, estimated stuck at c = 0.48 from 1000.2 s."""
     norm = 0.0005 * (k % 40)
     m = FdiStatus()
     m.header.stamp = stamp(T0_NS + k * STEP_NS)
@@ -62,6 +66,14 @@ def status_for(k: int) -> FdiStatus:
     m.confirmed = True
     m.correlations = np.arange(8, dtype=np.float64) * 0.125 + 0.001 * k
     m.validity = FdiStatus.VALID
+    m.statistic = 1.5 * (k % 40)
+    m.statistic_threshold = STATISTIC_THRESHOLD
+    m.detected_by = FdiStatus.DETECTED_BY_SEQUENTIAL
+    m.fault_kind = FaultTruth.TYPE_STUCK_AT
+    m.magnitude = MAGNITUDE
+    m.onset_estimate_s = ONSET_ESTIMATE_S
+    m.excess_scores = np.arange(8, dtype=np.float64) + 0.5 * (k % 40)
+    m.deficit_scores = np.full(8, 0.25)
     return m
 
 

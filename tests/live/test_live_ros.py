@@ -16,12 +16,24 @@ from pathlib import Path
 
 import pytest
 import websockets
-from live_producer import STEP_NS, T0_NS, Lines, running_producer, status_for, step_of, stop_process
+from live_producer import (
+    MAGNITUDE,
+    ONSET_ESTIMATE_S,
+    STATISTIC_THRESHOLD,
+    STEP_NS,
+    T0_NS,
+    Lines,
+    running_producer,
+    status_for,
+    step_of,
+    stop_process,
+)
 from rclpy.serialization import deserialize_message
 
 from msr_common import topics, wire
 from msr_interfaces.msg import FdiStatus
 from msr_orchestrator.graph.domain import DomainLease, leased_domains
+from msr_orchestrator.live.foxglove_relay import SCHEME_SCHEMA, SCHEME_TOPIC
 from msr_ros.msgdefs import schema_text
 
 pytestmark = pytest.mark.graph
@@ -30,7 +42,8 @@ ENV = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
 
 
 def _command(module: str, *args: str) -> list[str]:
-    return [sys.executable, "-m", f"msr_orchestrator.live.{module}", *args]
+    package = "graph" if module in ("run", "replay") else "live"  # msr-run and msr-replay are graph commands
+    return [sys.executable, "-m", f"msr_orchestrator.{package}.{module}", *args]
 
 
 def _dashboard(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
@@ -75,6 +88,9 @@ def test_dashboard_once_prints_the_producers_numbers(producer: int, tmp_path: Pa
     assert "● FAULT DETECTED" in out and "thruster 3 confirmed" in out and "(3, 3, 1)" in out
     assert "J_T               0.0135 m" in out
     assert "thruster 3 stuck_at 0.5, 1000.0–1060.0 s: ACTIVE" in out
+    assert f"stuck_at, c = {MAGNITUDE:.3f}, onset {ONSET_ESTIMATE_S:.1f} s" in out
+    assert re.search(r"declared by\s+sequential", out) and f"(h {STATISTIC_THRESHOLD:g})" in out
+    assert "hypothesis scores per thruster" in out and "sequential statistic against its threshold h" in out
     sim = float(re.search(r"sim time\s+([\d.]+) s", out).group(1))
     norm = float(re.search(r"‖r‖ ([\d.]+) m", out).group(1))
     k = round((wire.to_ns(sim) - T0_NS) / STEP_NS)
@@ -119,7 +135,7 @@ async def _foxglove_client(
     async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"]) as ws:
         info = json.loads(await asyncio.wait_for(ws.recv(), 10))
         channels: dict[str, dict] = {}
-        while len(channels) < len(topics.TOPICS):
+        while len(channels) < len(topics.TOPICS) + 1:  # and the relay's own scheme channel
             msg = json.loads(await asyncio.wait_for(ws.recv(), 10))
             if msg["op"] == "advertise":
                 channels.update({c["topic"]: c for c in msg["channels"]})
@@ -147,12 +163,12 @@ def test_foxglove_relays_the_raw_cdr_at_sim_time(producer: int) -> None:
         line = Lines(relay).wait("msr-foxglove: relaying")
         assert f"{len(topics.TOPICS)} topics of ROS domain {producer} on ws://127.0.0.1:" in line
         port = int(line.rsplit(":", 1)[1])
-        info, channels, got = asyncio.run(_foxglove_client(port, [topics.FDI_STATUS, topics.CLOCK], 20))
+        info, channels, got = asyncio.run(_foxglove_client(port, [topics.FDI_STATUS, topics.CLOCK, SCHEME_TOPIC], 30))
     finally:
         stop_process(relay)
     assert relay.returncode == 130  # SIGINT
     assert info["op"] == "serverInfo" and "time" in info["capabilities"]
-    assert set(channels) == {t.name for t in topics.TOPICS}
+    assert set(channels) == {t.name for t in topics.TOPICS} | {SCHEME_TOPIC}
     status = channels[topics.FDI_STATUS]
     assert (status["encoding"], status["schemaName"], status["schemaEncoding"]) == (
         "cdr",
@@ -160,6 +176,16 @@ def test_foxglove_relays_the_raw_cdr_at_sim_time(producer: int) -> None:
         "ros2msg",
     )
     assert status["schema"] == schema_text("msr_interfaces/msg/FdiStatus")
+    declared = {
+        line.split()[1]
+        for line in status["schema"].split("=" * 80)[0].splitlines()
+        if line.split()[:1] and not line.startswith("#") and "=" not in line
+    }
+    assert set(FdiStatus.get_fields_and_field_types()) <= declared  # the scheme's fields included
+    assert {"statistic", "statistic_threshold", "detected_by", "fault_kind", "magnitude"} <= declared
+    scheme = channels[SCHEME_TOPIC]
+    assert (scheme["encoding"], scheme["schemaEncoding"]) == ("json", "jsonschema")
+    assert json.loads(scheme["schema"]) == SCHEME_SCHEMA
     statuses = [(t, raw) for topic, t, raw in got if topic == topics.FDI_STATUS]
     clocks = [t for topic, t, _ in got if topic == topics.CLOCK]
     assert len(statuses) >= 5 and len(clocks) >= 5
@@ -170,6 +196,24 @@ def test_foxglove_relays_the_raw_cdr_at_sim_time(producer: int) -> None:
         assert msg.residual_norm == expected.residual_norm and list(msg.residual) == list(expected.residual)
         assert list(msg.correlations) == list(expected.correlations)
         assert (msg.isolated_thruster, msg.confirmed, list(msg.sigma)) == (3, True, [3, 3, 1])
+        assert (msg.statistic, msg.fault_kind, msg.magnitude) == (expected.statistic, 3, MAGNITUDE)
+        assert list(msg.excess_scores) == list(expected.excess_scores)
+    decoded = [(t, json.loads(raw)) for topic, t, raw in got if topic == SCHEME_TOPIC]
+    assert len(decoded) >= 5
+    for log_time, view in decoded:
+        expected = status_for(step_of(log_time))
+        assert view["statistic"] == expected.statistic and view["statistic_threshold"] == STATISTIC_THRESHOLD
+        assert (view["detected_by"], view["fault_kind"], view["magnitude_symbol"]) == (
+            "sequential test",
+            "stuck_at",
+            "c",
+        )
+        assert (view["magnitude"], view["onset_estimate_s"]) == (MAGNITUDE, ONSET_ESTIMATE_S)
+        assert view["excess_scores"] == list(expected.excess_scores)
+        if view["truth_kind"] != "none":  # the fault truth is heard after a status or two
+            assert (view["truth_kind"], view["truth_magnitude"], view["truth_onset_s"]) == ("stuck_at", 0.5, 1000.0)
+            assert "kind right, c error -0.020, onset error +0.20 s" in view["versus_truth"]
+    assert any(view["truth_kind"] == "stuck_at" for _, view in decoded)
     assert all((t - T0_NS) % STEP_NS == 0 for t in clocks)
 
 
@@ -213,6 +257,8 @@ def test_dashboard_on_a_paced_run_and_on_its_replay(tmp_path: Path) -> None:
     assert seen.returncode == 0, seen.stderr
     assert "● FAULT DETECTED (since 4" in seen.stdout and "thruster 1 confirmed" in seen.stdout
     assert "thruster 1 stuck_open, 40.0–100.0 s: ACTIVE" in seen.stdout
+    assert re.search(r"declared by\s+test \(32\)", seen.stdout)  # the paper's scheme: its own test, nothing else
+    assert "none (this scheme has no sequential test)" in seen.stdout and "hypothesis scores" not in seen.stdout
     assert 6.0 <= float(re.search(r"real-time factor\s+([\d.]+)×", seen.stdout).group(1)) <= 10.5
     replay = subprocess.Popen(
         _command("replay", str(tmp_path / "run" / "bag"), "--speed", "10", "--out", str(tmp_path / "replay")),

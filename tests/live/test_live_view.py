@@ -3,19 +3,36 @@
 from __future__ import annotations
 
 import io
+import json
+import math
 import os
 from pathlib import Path
 
 import numpy as np
 import pytest
-from live_producer import POSITION_M, STEP_NS, T0_NS, THRESHOLD_M, VELOCITY_MPS, status_for
+from live_producer import (
+    MAGNITUDE,
+    ONSET_ESTIMATE_S,
+    POSITION_M,
+    STATISTIC_THRESHOLD,
+    STEP_NS,
+    T0_NS,
+    THRESHOLD_M,
+    VELOCITY_MPS,
+    status_for,
+)
 from matplotlib import image as mpimg
 from rich.console import Console
 
+from msr_common import topics
+from msr_common.samples import DETECTED_BY_SEQUENTIAL, DETECTED_BY_THRESHOLD, FdiSample
+from msr_common.scenario import Fault, FaultType
 from msr_interfaces.msg import FaultTruth, FdiStatus
 from msr_orchestrator.graph import domain
-from msr_orchestrator.live.dashboard import fault_view, spark_columns_for, status_view
+from msr_orchestrator.live import foxglove_relay
+from msr_orchestrator.live.dashboard import fault_view, sample_view, spark_columns_for, status_view
 from msr_orchestrator.live.view_state import (
+    STATISTIC_DECADES,
     THRESHOLD_MARK,
     ResidualHistory,
     RtfEstimator,
@@ -32,6 +49,11 @@ def _text(frame: object, width: int = 100) -> str:
     console = Console(record=True, width=width, file=io.StringIO())
     console.print(frame)
     return console.export_text()
+
+
+def _flat(text: str) -> str:
+    """``text`` with every run of blanks, line ends and box borders made one space: a frame's words in order."""
+    return " ".join(text.replace("│", " ").split())
 
 
 def _status(t_s: float, norm: float, detected: bool = False, armed: bool = True) -> StatusView:
@@ -118,6 +140,16 @@ def test_frame_shows_the_numbers_of_the_messages() -> None:
     assert "real-time factor  2.0×" in text
     assert "40 /clock, 40 FDI statuses received" in text
     assert "2 J_T 0.0270 m" in text
+    # what the producer's sequential scheme computes: 1.5 k against h = 20, the stuck-at estimate, the scores
+    statistic = 1.5 * k
+    flat = _flat(text)
+    assert f"statistic {statistic:.4g} = {statistic / STATISTIC_THRESHOLD:.2f} h (h 20)" in flat
+    assert "declared by sequential" in flat
+    assert f"estimate stuck_at, c = {MAGNITUDE:.3f}, onset {ONSET_ESTIMATE_S:.1f} s" in flat
+    assert "sequential statistic against its threshold h, log scale" in text and "100 h 2000" in text
+    scores = next(line for line in text.splitlines() if "excess" in line)
+    assert [float(v) for v in scores.split()[3::2]] == [i + 0.5 * k for i in range(8)]  # bar, value, bar, value...
+    assert "deficit" in text and text.count("0.25") == 8
     # the sparkline: 20 bins of 0.5 s; bin b holds steps 5b..5b+4, ‖r‖ max 0.0005 (5b+4) m
     assert state.history.columns(12)[:4] == [None] * 4  # steps 0..39 fill 8 bins of 5 steps
     rows = spark_rows(state.history.columns(8), THRESHOLD_M)
@@ -195,3 +227,153 @@ def test_frame_is_saved_as_svg_and_png(tmp_path: Path) -> None:
     assert img.shape[0] == pytest.approx(round((lines + 2) * 1.17 * 11 * 2), abs=2)  # 144 dpi: 2 px per point
     red = (img[..., 0] > 0.7) & (img[..., 1] < 0.45) & (img[..., 2] < 0.45)
     assert red.sum() > 500  # the detection flag and the sparkline's bars above J_T are drawn in red
+
+
+def _sample(**scheme: object) -> FdiSample:
+    """A detected status with thruster 2 confirmed; ``scheme`` sets the scheme's fields (paper-only without)."""
+    values: dict[str, object] = {
+        "t_s": math.nan,
+        "residual": np.zeros(3),
+        "residual_norm": 0.02,
+        "threshold": THRESHOLD_M,
+        "detected": True,
+        "sigma": (2, 2, 2),
+        "isolated_thruster": 2,
+        "confirmed": True,
+        "correlations": np.zeros(8),
+        "validity": 0,
+        "armed": True,
+        "detected_by": DETECTED_BY_THRESHOLD,
+    }
+    values.update(scheme)
+    return FdiSample(**values)  # type: ignore[arg-type]
+
+
+GLR_SCHEME = {
+    "statistic": 350.0,
+    "statistic_threshold": 20.0,
+    "detected_by": DETECTED_BY_SEQUENTIAL,
+    "fault_kind": FaultTruth.TYPE_LOSS_OF_EFFICIENCY,
+    "magnitude": 0.4,
+    "onset_estimate_s": 1199.6,
+    "excess_scores": np.array([0.0, 3.0, 0, 0, 0, 0, 0, 0]),
+    "deficit_scores": np.array([0.0, 350.0, 0, 0, 0, 0, 1.5, 0]),
+}
+
+
+def test_a_status_message_carries_the_schemes_fields_into_the_view() -> None:
+    view = status_view(status_for(10))
+    assert (view.statistic, view.statistic_threshold) == (15.0, STATISTIC_THRESHOLD)
+    assert (view.detected_by, view.fault_kind) == (FdiStatus.DETECTED_BY_SEQUENTIAL, FaultTruth.TYPE_STUCK_AT)
+    assert (view.magnitude, view.onset_estimate_s) == (MAGNITUDE, ONSET_ESTIMATE_S)
+    assert view.excess_scores == tuple(i + 5.0 for i in range(8)) and view.deficit_scores == (0.25,) * 8
+    assert view.has_sequential_test and view.has_scores
+
+
+def test_a_glr_status_shows_its_kind_magnitude_and_onset_and_the_leading_score() -> None:
+    state = ViewState(domain_id=2)
+    state.on_status(sample_view(_sample(**GLR_SCHEME), 1201.0))
+    frame = render(state, wall_s=0.0, spark_columns=40)
+    text = _flat(_text(frame))
+    assert "estimate loss_of_efficiency, ψ = 0.400, onset 1199.6 s" in text
+    assert "statistic 350 = 17.50 h (h 20)" in text and "declared by sequential" in text
+    assert "█ 350" in text and "▁ 3" in text and "▁ 1.5" in text  # bars: shares of the largest; 3/350 still shows
+    console = Console(record=True, width=100, file=io.StringIO(), force_terminal=True, color_system="truecolor")
+    console.print(frame)
+    lead = [seg for line in console.render_lines(frame) for seg in line if "350" in seg.text and "█" in seg.text]
+    assert lead and all(seg.style is not None and seg.style.bold and seg.style.color.name == "red" for seg in lead)
+    # a large ratio reads in 3 significant digits, not as a long fixed-point number
+    state.on_status(sample_view(_sample(**{**GLR_SCHEME, "statistic": 41_000.0}), 1201.1))
+    assert "4.1e+04 = 2.05e+03 h" in _text(render(state, wall_s=0.0))
+
+
+def test_a_paper_only_status_greys_the_sequential_test_and_hides_its_panels() -> None:
+    state = ViewState(domain_id=2)
+    state.on_status(sample_view(_sample(), 1201.0))  # statistic NaN, kind 0, scores zero: the paper's scheme
+    text = _flat(_text(render(state, wall_s=0.0, spark_columns=40)))
+    assert "statistic none (this scheme has no sequential test)" in text
+    assert "declared by test (32)" in text and "estimate none" in text
+    assert "sequential statistic against" not in text and "hypothesis scores" not in text and "nan" not in text
+    assert state.statistic_history.columns(3) == [None] * 3
+    # a message that never set the fields (zeros, not NaN) reads the same
+    zeros = _sample(statistic=0.0, statistic_threshold=0.0, detected_by=0)
+    state.on_status(sample_view(zeros, 1201.1))
+    text = _flat(_text(render(state, wall_s=0.0)))
+    assert "none (this scheme has no sequential test)" in text and "declared by —" in text
+
+
+def test_a_scheme_without_the_threshold_test_has_no_j_t_sparkline() -> None:
+    state = ViewState(domain_id=2)
+    state.on_status(sample_view(_sample(threshold=math.nan, **GLR_SCHEME), 1201.0))
+    text = _flat(_text(render(state, wall_s=0.0, spark_columns=40)))
+    assert "‖r‖ against J_T: this scheme has no threshold test (32)" in text
+    assert "J_T — " in text and "nan" not in text and "residual ‖r‖ 0.0200 m validity" in text
+    assert "sequential statistic against its threshold h" in text
+
+
+def test_statistic_sparkline_is_log_scale_with_h_in_the_middle() -> None:
+    h = 20.0  # 5 rows of 8 levels over 4 decades: 10 levels per decade, h at 20 levels
+    cols = [(h / 100, True), (h / 10, True), (h, True), (10 * h, True), (1e6, True), (0.0, True), (1e-9, False)]
+    rows = spark_rows(cols, h, log_decades=STATISTIC_DECADES)
+    levels = [sum(" ▁▂▃▄▅▆▇█".index(r.plain[c]) for r in rows if r.plain[c] != THRESHOLD_MARK) for c in range(7)]
+    assert levels == [1, 10, 20, 30, 40, 0, 1]  # below scale but positive: one level, never invisible
+    assert [str(s.style) for s in rows[2].spans if s.start == 2] == ["bold red"]  # h reached
+    assert [str(s.style) for s in rows[4].spans if s.start == 6] == ["grey50"]  # not armed yet
+    assert spark_rows([(5.0, True)], math.nan, log_decades=2.0)[4].plain == " "  # no threshold: nothing drawn
+
+
+def test_foxglove_scheme_message_names_the_codes_and_writes_nan_as_null() -> None:
+    fault = Fault(thruster=2, type=FaultType.LOSS_OF_EFFICIENCY, onset_s=1200.0, duration_s=60.0, value=0.5)
+    msg = foxglove_relay.scheme_message(_sample(**GLR_SCHEME), fault)
+    assert set(msg) == set(foxglove_relay.SCHEME_SCHEMA["properties"])
+    assert (msg["detected_by"], msg["fault_kind"], msg["magnitude_symbol"]) == (
+        "sequential test",
+        "loss_of_efficiency",
+        "ψ",
+    )
+    assert (msg["magnitude"], msg["onset_estimate_s"], msg["statistic_over_threshold"]) == (0.4, 1199.6, 17.5)
+    assert msg["residual_over_threshold"] == pytest.approx(0.02 / THRESHOLD_M)
+    assert msg["deficit_scores"][1] == 350.0 and msg["truth_magnitude"] == 0.5 and msg["truth_thruster"] == 2
+    assert msg["versus_truth"] == (
+        "estimated loss_of_efficiency, ψ = 0.400, onset 1199.6 s; truth loss_of_efficiency, ψ = 0.500, "
+        "onset 1200.0 s (kind right, ψ error -0.100, onset error -0.40 s)"
+    )
+    paper = foxglove_relay.scheme_message(_sample(excess_scores=np.full(8, np.nan)), None)
+    json.dumps(paper, allow_nan=False)  # JSON has no NaN: every missing value is null
+    assert paper["statistic"] is None and paper["statistic_threshold"] is None and paper["magnitude"] is None
+    assert paper["excess_scores"] == [None] * 8 and paper["fault_kind"] == "none" and paper["truth_kind"] == "none"
+    assert (paper["detected_by"], paper["estimate"]) == ("threshold test (32)", "none")
+
+
+def test_foxglove_layout_plots_only_fields_that_exist(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "layout.json"
+    assert foxglove_relay.main(["--layout", str(out)]) == 0  # no domain joined, no run needed
+    assert f"layout written to {out}" in capsys.readouterr().err
+    layout = json.loads(out.read_text())
+    paths = []
+
+    def walk(node: object) -> None:
+        if isinstance(node, dict):
+            for key, value in node.items():
+                if key in ("value", "topicPath") and isinstance(value, str) and value.startswith("/"):
+                    paths.append(value)
+                walk(value)
+        elif isinstance(node, list):
+            for item in node:
+                walk(item)
+
+    walk(layout)
+    fields = {
+        topics.FDI_STATUS: set(FdiStatus.get_fields_and_field_types()),
+        foxglove_relay.SCHEME_TOPIC: set(foxglove_relay.SCHEME_SCHEMA["properties"]),
+    }
+    plotted = set()
+    for path in paths:
+        topic, _, field = path.partition(".")
+        assert topic in fields, path
+        if field:
+            name = field.split("[")[0]
+            assert name in fields[topic], path
+            plotted.add(name)
+    new_fields = {"statistic", "statistic_threshold", "excess_scores", "deficit_scores", "magnitude"}
+    assert new_fields <= plotted and {"residual_norm", "threshold", "detected_by", "fault_kind"} <= plotted

@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
+import math
 import shutil
 import sys
 from pathlib import Path
@@ -17,8 +18,20 @@ import numpy as np
 import pytest
 
 from msr_common import topics, wire
+from msr_common.samples import DETECTED_BY_SEQUENTIAL, DETECTED_BY_THRESHOLD, FdiSample, FdiTrace
+from msr_common.scenario import Fault, FaultType
+from msr_fdi_node.evaluation import max_active_statistic
 from msr_orchestrator.bag.reader import messages
+from msr_orchestrator.report import bag_report
 from msr_orchestrator.report.cli import main
+from msr_orchestrator.report.figures import styled
+from msr_orchestrator.report.scheme_outputs import (
+    comparison_text,
+    detected_by_name,
+    estimate_text,
+    fault_kind_name,
+    magnitude_symbol,
+)
 from msr_orchestrator.studies.campaign import runner as campaign
 from msr_orchestrator.studies.table1 import PAPER_DETECTION_S, PAPER_ISOLATION_S
 
@@ -72,7 +85,8 @@ def _files(stdout: str) -> list[str]:
 def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("report-bag") / "run"
     args = ("--set", "time.duration_s=60", "--set", "fault.onset_s=40", "--set", "fault.duration_s=15")
-    done = _graph_helpers().run_msr("stuck_open.yaml", out, *args, timeout=180)
+    # the paper's scheme alone: no scheme.png (test_report_of_a_glr_run covers the sequential test's outputs)
+    done = _graph_helpers().run_msr("stuck_open.yaml", out, *args, "--set", "fdi.scheme=paper", timeout=180)
     assert done.returncode == 0, done.stderr
     return out
 
@@ -102,6 +116,10 @@ def test_bag_report_figures_and_numbers_match_the_run(run_dir: Path, tmp_path: P
     assert float(table["threshold J_T (m)"]) == pytest.approx(fdi["threshold"], rel=1e-6)
     assert table["agrees with result.json"] == "yes"
     assert table["N, N_c (samples)"] == "20, 10"
+    # the paper's scheme: its own test declared, and it computes no sequential statistic nor estimate
+    assert table["FDI scheme"] == "paper" and table["declared by"] == "threshold test (32)"
+    assert table["sequential test, fault estimate"] == "none in this scheme"
+    assert "estimated fault kind" not in table and "**Estimate against the truth**" not in text
 
     # and the same numbers straight from the FdiStatus messages, without the report's reader
     t, norm, armed, detected, isolated = [], [], [], [], []
@@ -181,6 +199,183 @@ def test_a_path_that_is_neither_exits_2(tmp_path: Path, capsys) -> None:
     assert not (tmp_path / "out").exists()
 
 
+@pytest.fixture(scope="module")
+def glr_run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The same short flight with the GLR scheme: a sequential statistic, an estimate and scores to report."""
+    out = tmp_path_factory.mktemp("report-glr") / "run"
+    args = ("--set", "time.duration_s=60", "--set", "fault.onset_s=40", "--set", "fault.duration_s=15")
+    done = _graph_helpers().run_msr("stuck_open.yaml", out, *args, "--set", "fdi.scheme=glr", timeout=180)
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+@pytest.mark.graph
+def test_bag_report_of_a_glr_run_shows_its_statistic_and_estimate(glr_run_dir: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "report"
+    assert main([str(glr_run_dir), "--out", str(out)]) == 0
+    assert _files(capsys.readouterr().out) == ["fdi.png", "scheme.png", *BAG_FIGURES[1:], "report.md"]
+    assert assert_png(out / "scheme.png") == (1300, 1820)  # 10 x 14 in at 130 dpi
+    text = (out / "report.md").read_text()
+    assert "](scheme.png)" in text
+    table = {k: v[0] for k, v in markdown_table(text, "quantity").items()}
+    fdi = json.loads((glr_run_dir / "result.json").read_text())["fdi"]
+    assert table["agrees with result.json"] == "yes"  # J_T is NaN on both sides: no disagreement claimed
+    assert table["FDI scheme"] == "glr" and table["threshold J_T (m)"] == "-"
+    assert fdi["detected_by"] == "sequential" and table["declared by"] == "sequential test"
+    assert table["estimated fault kind"] == fdi["fault_kind"] == "stuck_open"
+    assert table["estimated magnitude"] == f"c = {fdi['magnitude']:.4g}"
+    assert table["estimated kind correct"] == "yes" and fdi["kind_correct"]
+    assert float(table["magnitude error, absolute"]) == pytest.approx(fdi["magnitude_error"], abs=5e-5)
+    assert float(table["onset error, estimated - true (s)"]) == pytest.approx(fdi["onset_error_s"], abs=5e-4)
+    assert float(table["max fault-free statistic"]) == pytest.approx(fdi["max_fault_free_statistic"], rel=1e-5)
+
+    # and straight from the FdiStatus messages: h, the statistic while active, the estimate at the confirmation
+    msgs = [(wire.to_s(t_ns), m) for _, t_ns, m in messages(glr_run_dir / "bag", [topics.FDI_STATUS])]
+    h = {m.statistic_threshold for _, m in msgs}
+    assert len(h) == 1 and float(table["sequential test threshold h"]) == pytest.approx(h.pop(), rel=1e-6)
+    active = [m.statistic for t, m in msgs if 40.0 <= t < 55.0 and m.armed and math.isfinite(m.statistic)]
+    assert float(table["max statistic while the fault is active"]) == pytest.approx(max(active), rel=1e-5)
+    t_conf, first = next((t, m) for t, m in msgs if m.isolated_thruster and m.fault_kind)  # the kind, once stated
+    assert fault_kind_name(first.fault_kind) == "stuck_open"
+    assert float(table["estimated onset (s)"]) == pytest.approx(first.onset_estimate_s, abs=5e-4)
+    line = next(line for line in text.splitlines() if line.startswith("**Estimate against the truth**"))
+    assert f"(at t = {t_conf:.1f} s, the confirmed kind)" in line
+    assert f"estimated {estimate_text(first.fault_kind, first.magnitude, first.onset_estimate_s)};" in line
+    assert "truth stuck_open, c = 1.000, onset 40.0 s (kind right" in line
+
+
+def _synthetic(kind: int, magnitude: float, onset_s: float, sequential: bool, paper: bool = True) -> FdiTrace:
+    """60 s of statuses at 10 Hz: armed from 5 s, a fault seen from 40 s, declared at 41 s, T2 confirmed at 42 s;
+    with ``sequential``, a statistic (h = 20) and scores, and from 41 s the estimate (``kind``, ...)."""
+    samples = []
+    times = np.round(np.arange(0.0, 60.0, 0.1), 1)
+    for t in times:
+        active, declared, confirmed = t >= 40.0, t >= 41.0, t >= 42.0
+        statistic = 0.5 + (30.0 * (t - 40.0) if active else 0.0)
+        estimate = sequential and declared
+        samples.append(
+            FdiSample(
+                t_s=t,
+                residual=np.zeros(3),
+                residual_norm=0.004 + (0.03 if active else 0.0),
+                threshold=0.0135 if paper else math.nan,
+                detected=declared,
+                sigma=(2, 2, 2) if confirmed else (0, 0, 0),
+                isolated_thruster=2 if confirmed else 0,
+                confirmed=confirmed,
+                correlations=np.zeros(8),
+                validity=0,
+                armed=t >= 5.0,
+                statistic=statistic if sequential else math.nan,
+                statistic_threshold=20.0 if sequential else math.nan,
+                detected_by=0 if not declared else (DETECTED_BY_SEQUENTIAL if sequential else DETECTED_BY_THRESHOLD),
+                fault_kind=kind if estimate else 0,
+                magnitude=magnitude if estimate else math.nan,
+                onset_estimate_s=onset_s if estimate else math.nan,
+                excess_scores=np.array([0.1, 2.0, 0, 0, 0, 0, 0, 0]) if sequential else np.zeros(8),
+                deficit_scores=np.array([0, statistic, 0, 0, 0, 0.3, 0, 0]) if sequential else np.zeros(8),
+            )
+        )
+    return FdiTrace.from_samples(samples, list(times), with_candidate=False)
+
+
+def _bag_data(trace: FdiTrace, fault: Fault | None) -> bag_report.BagData:
+    """A bag of FDI statuses and fault truth only (the scheme figure and the summary read nothing else)."""
+    none8, none3 = np.zeros((0, 8)), np.zeros((0, 3))
+    return bag_report.BagData(
+        bag=Path("synthetic"),
+        messages=trace.t_s.size,
+        damage=None,
+        fault=fault,
+        truth_t=trace.t_s,
+        position_m=np.zeros((trace.t_s.size, 3)),
+        fdi=trace,
+        command_t=np.zeros(0),
+        open_rates=none8,
+        delivered_t=np.zeros(0),
+        delivered=none8,
+        wrench_t=np.zeros(0),
+        force_n=none3,
+        torque_nm=none3,
+        nav_t=np.zeros(0),
+        nav_position_error_m=none3,
+        nav_attitude_error_deg=none3,
+    )
+
+
+LOSS = Fault(thruster=2, type=FaultType.LOSS_OF_EFFICIENCY, onset_s=40.0, duration_s=15.0, value=0.5)
+
+
+def _report(data: bag_report.BagData, out: Path) -> tuple[str, dict[str, str], list[Path]]:
+    fdi = bag_report.fdi_result(data)
+    ev = bag_report.events(data, 10)
+    with styled():
+        figures = [bag_report.fdi_figure(data, ev, None, out / "fdi.png")]
+        if bag_report.has_scheme_outputs(data.fdi):
+            figures.append(bag_report.scheme_figure(data, ev, out / "scheme.png"))
+    text = bag_report.summary_markdown(data, fdi, ev, None, None, figures)
+    return text, {k: v[0] for k, v in markdown_table(text, "quantity").items()}, figures
+
+
+def test_the_estimate_of_known_statuses_is_stated_against_the_truth(tmp_path: Path) -> None:
+    trace = _synthetic(wire.FAULT_TYPE_CODES[FaultType.LOSS_OF_EFFICIENCY], 0.42, 39.8, sequential=True)
+    text, table, figures = _report(_bag_data(trace, LOSS), tmp_path)
+    assert [f.name for f in figures] == ["fdi.png", "scheme.png"] and "](scheme.png)" in text
+    assert_png(tmp_path / "scheme.png")
+    assert table["declared by"] == "sequential test" and table["sequential test threshold h"] == "20"
+    assert table["max fault-free statistic"] == "0.5"  # armed, before the onset
+    assert float(table["max statistic while the fault is active"]) == pytest.approx(0.5 + 30.0 * 14.9)
+    assert table["estimated fault kind"] == "loss_of_efficiency" and table["estimated magnitude"] == "ψ = 0.42"
+    assert table["estimated onset (s)"] == "39.800" and table["estimated kind correct"] == "yes"
+    assert float(table["magnitude error, absolute"]) == pytest.approx(0.08)
+    assert table["onset error, estimated - true (s)"] == "-0.200"
+    assert (
+        "**Estimate against the truth** (at t = 42.0 s, the confirmed kind): estimated loss_of_efficiency, "
+        "ψ = 0.420, onset 39.8 s; truth loss_of_efficiency, ψ = 0.500, onset 40.0 s "
+        "(kind right, ψ error -0.080, onset error -0.20 s)." in text
+    )
+    # a wrong kind of the other parameter gets no magnitude error: a c is no ψ
+    wrong = _synthetic(wire.FAULT_TYPE_CODES[FaultType.STUCK_AT], 0.3, 40.1, sequential=True)
+    text, table, _ = _report(_bag_data(wrong, LOSS), tmp_path / "wrong")
+    assert table["estimated fault kind"] == "stuck_at" and table["estimated magnitude"] == "c = 0.3"
+    assert table["estimated kind correct"] == "no" and table["magnitude error, absolute"] == "-"
+    assert "(kind WRONG, onset error +0.10 s)." in text
+
+
+def test_a_paper_only_run_has_no_scheme_figure_and_a_glr_only_run_no_j_t(tmp_path: Path) -> None:
+    paper = _synthetic(0, math.nan, math.nan, sequential=False)
+    assert not bag_report.has_scheme_outputs(paper)  # NaN statistic, kind 0, zero scores
+    text, table, figures = _report(_bag_data(paper, LOSS), tmp_path / "paper")
+    assert [f.name for f in figures] == ["fdi.png"] and "scheme.png" not in text
+    assert table["declared by"] == "threshold test (32)"
+    assert table["sequential test, fault estimate"] == "none in this scheme"
+    assert "Estimate against the truth" not in text and "nan" not in text.lower()
+    glr = _synthetic(wire.FAULT_TYPE_CODES[FaultType.STUCK_CLOSED], 1.0, 40.0, sequential=True, paper=False)
+    text, table, figures = _report(_bag_data(glr, None), tmp_path / "glr")  # a fault-free run's false alarm
+    assert [f.name for f in figures] == ["fdi.png", "scheme.png"]
+    assert table["threshold J_T (m)"] == "-" and table["false alarm"] == "yes"
+    assert "estimated stuck_closed, ψ = 1.000, onset 40.0 s on a fault-free run." in text
+    assert max_active_statistic(glr, None) is None and table["max statistic while the fault is active"] == "-"
+
+
+def test_scheme_outputs_are_named_for_any_code() -> None:
+    assert [detected_by_name(c) for c in (0, 1, 2, 7)] == [
+        "none",
+        "threshold test (32)",
+        "sequential test",
+        "unknown test 7",
+    ]
+    assert [fault_kind_name(c) for c in (0, 1, 4, 9)] == ["none", "stuck_open", "loss_of_efficiency", "unknown kind 9"]
+    assert [magnitude_symbol(k) for k in (*FaultType, None)] == ["c", "ψ", "c", "ψ", "c/ψ"]
+    assert estimate_text(2, math.nan, math.nan) == "stuck_closed" and estimate_text(0, 0.5, 3.0) == "none"
+    assert estimate_text(9, 0.25, math.nan) == "unknown kind 9, c/ψ = 0.250"
+    stuck_open = Fault(thruster=1, type=FaultType.STUCK_OPEN, onset_s=10.0, duration_s=5.0)
+    assert comparison_text(0, math.nan, math.nan, stuck_open) == (
+        "no fault estimated (truth: stuck_open, c = 1.000, onset 10.0 s)"
+    )
+    assert comparison_text(0, math.nan, math.nan, None) == "no fault estimated on a fault-free run"
+
+
 # ----------------------------------------------------------------------------------------- campaign
 
 
@@ -244,15 +439,20 @@ def test_campaign_report_table1_matches_the_results(campaign_dir: Path, tmp_path
             assert table[f"{kind}: correct isolation median (worst) (s)"][col] == f"{iso:.2f} ({iso:.2f})"
     # the aggregates are the campaign's own, and their threshold sweep is the one the ROC figure shows
     assert (campaign_dir / "aggregates.md").read_text().strip() in text
-    sweep = markdown_table(text, "J_T / scenario J_T")
+    sweep = markdown_table(text, "threshold factor")
     faulty = [r for r in rows if r["thruster"]]
     free = [r for r in rows if not r["thruster"]]
-    j_t = float(rows[0]["threshold"])
+
+    def reached(r: dict[str, str], f: float, when: str) -> bool:  # either test of the scheme, at f x its threshold
+        pairs = [(f"max_{when}norm", "threshold"), (f"max_{when}statistic", "statistic_threshold")]
+        given = [(r[m], r[j]) for m, j in pairs if r[m] not in ("", "nan") and r[j] not in ("", "nan")]
+        return any(float(m) >= f * float(j) for m, j in given)
+
     for factor, cells in sweep.items():
-        j = float(factor) * j_t
-        hit = [float(r["max_fault_norm"]) >= j and float(r["max_fault_free_norm"]) < j for r in faulty]
+        f = float(factor)
+        hit = [reached(r, f, "fault_") and not reached(r, f, "fault_free_") for r in faulty]
         assert float(cells[1]) == pytest.approx(np.mean(hit), abs=5e-4)
-        assert cells[2] == f"{sum(float(r['max_fault_free_norm']) >= j for r in free)}/2"
+        assert cells[2] == f"{sum(reached(r, f, 'fault_free_') for r in free)}/2"
     assert sweep["1"][1:3] == ["1.000", "0/2"]
 
 

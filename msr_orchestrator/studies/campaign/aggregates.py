@@ -1,24 +1,47 @@
-"""A campaign's statistics from its ``results.csv`` rows: detection, false alarms, isolation, and the ROC.
+"""A campaign's statistics from its ``results.csv`` rows, per FDI scheme: detection, false alarms, isolation,
+fault kind and magnitude, and the threshold sweep (ROC).
 
 The rows are taken as read back from the file (every cell a string), so the statistics of a finished
-campaign, of an interrupted one and of a report on its folder are the same numbers.
+campaign, of an interrupted one and of a report on its folder are the same numbers, whatever the order
+of the rows. Every figure that judges a scheme comes from the validation seeds only (or from all runs of
+a spec that names no seed sets, which the header then says); the selection seeds give only the largest
+fault-free statistics, the numbers a threshold is chosen from.
+
+Two rules decide what a run counts for:
+
+- a deficit fault (stuck closed, loss of efficiency) on a thruster commanded for less than
+  :data:`DEFICIT_FLOOR_NS` of impulse while the fault was active cannot show and does no harm: such runs
+  are counted and reported apart, not against the detection target;
+- runs of one seed fly the same until their onset (the fault does not enter any random stream), so the
+  fault-free flight of a seed counts once for the false alarms: that of its fault-free run, else of its
+  fault run with the latest onset, whose pre-onset part holds the others'.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from msr_common.scenario import FaultType
+from msr_common.scenario import BUILTIN_SCHEMES, FaultType
+from msr_fdi_node.rates import detection_rate, false_alarm_rate
+
+Row = dict[str, str]
 
 ROC_FACTORS = (0.5, 0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.5, 2.0, 3.0)
-"""Thresholds of the sweep, as multiples of the campaign's J_T."""
+"""Thresholds of the sweep, as multiples of each scheme's own (J_T, the sequential test's, or both)."""
+DEFICIT_KINDS = (FaultType.STUCK_CLOSED.value, FaultType.LOSS_OF_EFFICIENCY.value)
+DEFICIT_FLOOR_NS = 1.0
+"""Commanded impulse during the fault, N s, below which a deficit fault is counted apart (the issue's rule)."""
+JUDGED_SETS = ("validation", "unsplit")
+"""Seed sets whose runs judge: a campaign's runs are either all unsplit or selection and validation."""
 
 
-def optional_float(x: str) -> float | None:
-    """A results.csv cell as a number, None for an empty one."""
-    return None if x in ("", "None") else float(x)
+def optional_float(x: str | None) -> float | None:
+    """A results.csv cell as a number, None for an empty one (or a column the row does not have)."""
+    return None if x in (None, "", "None") else float(x)
 
 
 def stats(xs: list[float]) -> str:
@@ -29,39 +52,319 @@ def stats(xs: list[float]) -> str:
     return f"{np.median(a):.2f} | {np.percentile(a, 95):.2f} | {a.max():.2f}"
 
 
-def aggregates_markdown(rows: list[dict[str, str]], planned: int) -> str:
-    """The campaign's statistics from its result rows (as read back from results.csv)."""
-    ok = [r for r in rows if r["status"] == "ok"]
-    faulty = [r for r in ok if r["thruster"] not in ("", "None")]
-    free = [r for r in ok if r["thruster"] in ("", "None")]
-    detected = [r for r in faulty if r["detected"] == "True" and r["false_alarm"] == "False"]
-    correct = [r for r in faulty if r["correct"] == "True"]
-    fa_free = sum(r["false_alarm"] == "True" for r in free)
-    fa_before = sum(r["false_alarm"] == "True" for r in faulty)
-    hours = sum(float(r["sim_s"]) for r in free) / 3600.0
-    lines = [
-        f"runs: {len(rows)} of {planned} ({len(rows) - len(ok)} failed); {len(faulty)} with a fault, "
-        f"{len(free)} fault-free ({hours:.2f} h of fault-free sim time)",
+def is_fault_run(r: Row) -> bool:
+    return r["thruster"] not in ("", "None")
+
+
+def kind_label(r: Row) -> str:
+    """The fault kind of a fault run with its value (``stuck_at 0.5``)."""
+    return r["fault_type"] + ("" if r["value"] in ("", "None") else f" {float(r['value']):g}")
+
+
+def below_deficit_floor(r: Row) -> bool:
+    """A deficit fault on a thruster commanded for less than :data:`DEFICIT_FLOOR_NS` while it was active."""
+    impulse = optional_float(r.get("deficit_impulse_ns"))
+    return r["fault_type"] in DEFICIT_KINDS and impulse is not None and impulse < DEFICIT_FLOOR_NS
+
+
+def scheme_order(name: str) -> tuple[int, str]:
+    """The project's schemes in their order, then users' by name."""
+    return (BUILTIN_SCHEMES.index(name) if name in BUILTIN_SCHEMES else len(BUILTIN_SCHEMES), name)
+
+
+def by_scheme(rows: list[Row]) -> dict[str, list[Row]]:
+    """The rows of each scheme, schemes in :func:`scheme_order`."""
+    out: dict[str, list[Row]] = {}
+    for r in rows:
+        out.setdefault(r["scheme"], []).append(r)
+    return {name: out[name] for name in sorted(out, key=scheme_order)}
+
+
+def distinct_flights(rows: list[Row]) -> list[Row]:
+    """Per seed, the row whose fault-free part holds every other's of that seed (see the module's rules)."""
+
+    def window(r: Row) -> tuple[float, str]:  # the run id breaks ties: the same rows, whatever their order
+        return (float(r["onset_s"]) if is_fault_run(r) else math.inf, r["run_id"])
+
+    best: dict[str, Row] = {}
+    for r in rows:
+        if r["seed"] not in best or window(r) > window(best[r["seed"]]):
+            best[r["seed"]] = r
+    return list(best.values())
+
+
+def _threshold(r: Row, column: str) -> float | None:
+    """A test's threshold, None when the scheme has no such test (an empty cell, or NaN: the GLR's J_T)."""
+    j = optional_float(r.get(column))
+    return j if j is not None and math.isfinite(j) and j > 0.0 else None
+
+
+def _ratio(r: Row, maximum: str, threshold: str) -> float:
+    m, j = optional_float(r.get(maximum)), _threshold(r, threshold)
+    return -math.inf if m is None or j is None else m / j
+
+
+def statistic_ratios(r: Row) -> tuple[float, float]:
+    """(before the onset, while the fault is active): the largest armed statistic over its threshold, over the
+    scheme's tests (‖r‖ against J_T, the sequential statistic against its threshold); -inf where none.
+
+    At ``f`` times its thresholds a scheme declares before the onset exactly when the first reaches ``f``
+    (each test declares when its statistic reaches its threshold), while the fault when the second does.
+    """
+    before = max(
+        _ratio(r, "max_fault_free_norm", "threshold"), _ratio(r, "max_fault_free_statistic", "statistic_threshold")
+    )
+    during = max(_ratio(r, "max_fault_norm", "threshold"), _ratio(r, "max_fault_statistic", "statistic_threshold"))
+    return before, during
+
+
+def sweepable(faulty: list[Row]) -> bool:
+    """Whether fault runs carry what a sweep needs: for each test with a threshold, its largest statistic while
+    the fault is active (a column older tables lack), and at least one such value."""
+    for maximum, threshold in (("max_fault_norm", "threshold"), ("max_fault_statistic", "statistic_threshold")):
+        if any(_threshold(r, threshold) is not None and maximum not in r for r in faulty):
+            return False
+    return any(statistic_ratios(r)[1] > -math.inf for r in faulty)
+
+
+@dataclass(frozen=True)
+class FalseAlarms:
+    """False alarms of one scheme over the distinct fault-free flights of the judged runs."""
+
+    free_alarms: int
+    """Fault-free runs with a false alarm."""
+    free_runs: int
+    free_hours: float
+    """Armed time of the fault-free runs before their first false alarm, h."""
+    onset_alarms: int
+    """Fault runs (one per seed) with a false alarm before the onset."""
+    onset_runs: int
+    hours: float
+    """Armed fault-free time of every distinct flight before its first false alarm, h."""
+
+    @classmethod
+    def of(cls, rows: list[Row]) -> FalseAlarms:
+        flights = distinct_flights(rows)
+        free = [r for r in flights if not is_fault_run(r)]
+        onset = [r for r in flights if is_fault_run(r)]
+        return cls(
+            free_alarms=sum(r["false_alarm"] == "True" for r in free),
+            free_runs=len(free),
+            free_hours=sum(float(r["fault_free_s"]) for r in free) / 3600.0,
+            onset_alarms=sum(r["false_alarm"] == "True" for r in onset),
+            onset_runs=len(onset),
+            hours=sum(float(r["fault_free_s"]) for r in flights) / 3600.0,
+        )
+
+    @property
+    def alarms(self) -> int:
+        return self.free_alarms + self.onset_alarms
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """One threshold of a scheme's sweep, from the judged runs' largest statistics."""
+
+    factor: float
+    """The scheme's thresholds over its own."""
+    thresholds: str
+    """J_T (m) and/or the sequential threshold at this factor, as the table writes them."""
+    detection_rate: float
+    """Fault runs (not counted apart) whose statistic reached the threshold while the fault was active and
+    not before the onset."""
+    free_alarms: int
+    free_runs: int
+    onset_alarms: int
+    onset_runs: int
+    false_alarms_per_hour: float
+    upper95_per_hour: float
+    """One-sided 95 % upper bound of the false alarms per hour."""
+
+
+def scheme_sweep(rows: list[Row], factors: tuple[float, ...] = ROC_FACTORS) -> list[SweepPoint]:
+    """Detection rate against false alarms per hour at ``factors`` times the scheme's thresholds.
+
+    ``rows`` are one scheme's judged runs. A fault run is detected at ``f`` when its largest armed statistic
+    while the fault is active reaches ``f`` times its threshold and none before the onset did
+    (:func:`statistic_ratios`); a distinct fault-free flight raises a false alarm when its largest armed one
+    before the onset does. The exposure of a flight without an alarm at ``f`` is its whole armed time before
+    the onset (``armed_before_onset_s``), exact; that of a flight with one is its time to the first alarm at
+    the scheme's own thresholds (``fault_free_s``), exact at ``f = 1`` and otherwise the nearest known: the
+    alarm at ``f`` comes no later than that one for ``f < 1`` and no earlier for ``f > 1``. Empty without
+    fault runs or fault-free flights, or when the rows lack the maxima while the fault is active
+    (:func:`sweepable`).
+    """
+    faulty = [r for r in rows if is_fault_run(r) and not below_deficit_floor(r)]
+    flights = distinct_flights(rows)
+    if not flights or not sweepable(faulty):
+        return []
+    ratios = np.array([statistic_ratios(r) for r in faulty]).reshape(-1, 2)
+    before = np.array([statistic_ratios(r)[0] for r in flights])
+    free = np.array([not is_fault_run(r) for r in flights])
+    to_alarm = np.array([float(r["fault_free_s"]) for r in flights])
+    armed = np.array([optional_float(r.get("armed_before_onset_s")) or float(r["fault_free_s"]) for r in flights])
+    j_t, h = _threshold(faulty[0], "threshold"), _threshold(faulty[0], "statistic_threshold")
+    has_norm, has_statistic = scheme_tests(faulty)
+    points = []
+    for f in factors:
+        alarms = before >= f
+        shown = [f"{f * j_t:.4g}"] if has_norm and j_t is not None else []
+        shown += [f"{f * h:.4g}"] if has_statistic and h is not None else []
+        rate, upper = false_alarm_rate(int(alarms.sum()), float(np.where(alarms, to_alarm, armed).sum()) / 3600.0)
+        points.append(
+            SweepPoint(
+                factor=f,
+                thresholds=", ".join(shown),
+                detection_rate=float(np.mean((ratios[:, 1] >= f) & (ratios[:, 0] < f))),
+                free_alarms=int((alarms & free).sum()),
+                free_runs=int(free.sum()),
+                onset_alarms=int((alarms & ~free).sum()),
+                onset_runs=int((~free).sum()),
+                false_alarms_per_hour=rate,
+                upper95_per_hour=upper,
+            )
+        )
+    return points
+
+
+def scheme_tests(rows: list[Row]) -> tuple[bool, bool]:
+    """Whether one scheme's rows show a threshold test (32) on ‖r‖ and a sequential test: an armed ‖r‖ while a
+    fault was active with a J_T, and a threshold of the statistic."""
+    return (
+        any(
+            optional_float(r.get("max_fault_norm")) is not None and _threshold(r, "threshold") is not None for r in rows
+        ),
+        any(_threshold(r, "statistic_threshold") is not None for r in rows),
+    )
+
+
+def thresholds_header(rows: list[Row]) -> str:
+    """The name of the thresholds column of a scheme's sweep table: J_T of (32), the sequential test's, or both."""
+    has_norm, has_statistic = scheme_tests(rows)
+    return ", ".join(["J_T (m)"] * has_norm + ["h"] * has_statistic)
+
+
+def _seed_ranges(seeds: set[int]) -> str:
+    """``1-5, 9, 11-12``."""
+    out, run = [], []
+    for s in sorted(seeds):
+        if run and s != run[-1] + 1:
+            out.append(f"{run[0]}-{run[-1]}" if len(run) > 1 else f"{run[0]}")
+            run = []
+        run.append(s)
+    if run:
+        out.append(f"{run[0]}-{run[-1]}" if len(run) > 1 else f"{run[0]}")
+    return ", ".join(out)
+
+
+def _rate(k: int, n: int) -> str:
+    return f"{k}/{n} = {k / n:.3f}" if n else "0/0"
+
+
+def _cell(x: float | None, fmt: str) -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def _largest(rows: list[Row], column: str) -> float | None:
+    values = [x for r in rows if (x := optional_float(r.get(column))) is not None]
+    return max(values) if values else None
+
+
+def _header(rows: list[Row], ok: list[Row], planned: int) -> list[str]:
+    runs = {r["run_id"] for r in rows}
+    failed = {r["run_id"] for r in rows if r["status"] != "ok"}
+    schemes = list(by_scheme(rows))
+    faulty = {r["run_id"] for r in ok if is_fault_run(r)}
+    free = {r["run_id"] for r in ok if not is_fault_run(r)}
+    sets = {}
+    for r in rows:
+        sets.setdefault(r["seed_set"], set()).add(int(r["seed"]))
+    if set(sets) == {"unsplit"}:
+        seeds = (
+            f"seeds: {_seed_ranges(sets['unsplit'])}, one set (the spec names no selection and validation seeds): "
+            "every figure below is from all of them."
+        )
+    else:
+        named = "; ".join(f"{name} {_seed_ranges(sets[name])}" for name in ("selection", "validation") if name in sets)
+        seeds = (
+            f"seeds: {named}. Every figure below is from the validation seeds only; the selection seeds give only "
+            "the largest fault-free statistics (the numbers thresholds are chosen from)."
+        )
+    return [
+        f"runs: {len(runs)} of {planned} ({len(failed)} failed); {len(faulty)} with a fault, {len(free)} fault-free; "
+        f"{len(schemes)} scheme{'s' if len(schemes) != 1 else ''} ({', '.join(schemes)}) replayed on each flight, "
+        f"{len(rows)} rows",
         "",
-        "| figure | value |",
-        "|---|---|",
-        f"| detection rate | {len(detected)}/{len(faulty)} = {len(detected) / max(len(faulty), 1):.3f} |",
-        f"| missed detections | {len(faulty) - len(detected)} |",
-        f"| correct isolation rate | {len(correct)}/{len(faulty)} = {len(correct) / max(len(faulty), 1):.3f} |",
-        f"| false alarms, fault-free runs | {fa_free}/{len(free)} runs, "
-        f"{fa_free / hours if hours else float('nan'):.3f} per hour |",
-        f"| false alarms before the onset, fault runs | {fa_before}/{len(faulty)} runs |",
+        seeds,
         "",
-        "| group | runs | detected | correct | detection median (s) | p95 | worst | "
-        "correct isolation median (s) | p95 | worst |",
-        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    groups: dict[str, list[dict[str, str]]] = {}
-    for r in faulty:
-        kind = r["fault_type"] + ("" if r["value"] in ("", "None") else f" {float(r['value']):g}")
-        groups.setdefault(f"type {kind}", []).append(r)
-    for r in faulty:
-        groups.setdefault(f"thruster {r['thruster']}", []).append(r)
+
+
+def _selection(selection: dict[str, list[Row]]) -> list[str]:
+    lines = [
+        "Selection seeds (thresholds are chosen from these; they judge nothing):",
+        "",
+        "| scheme | runs | distinct fault-free flights | largest armed fault-free ‖r‖ (m) | "
+        "largest armed fault-free statistic | false alarms at the scheme's thresholds |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, rows in selection.items():
+        fa = FalseAlarms.of(rows)
+        lines.append(
+            f"| {name} | {len(rows)} | {fa.free_runs + fa.onset_runs} | "
+            f"{_cell(_largest(rows, 'max_fault_free_norm'), '.6g')} | "
+            f"{_cell(_largest(rows, 'max_fault_free_statistic'), '.6g')} | {fa.alarms} in {fa.hours:.2f} h |"
+        )
+    return [*lines, ""]
+
+
+def _summary(judged: dict[str, list[Row]]) -> list[str]:
+    names = list(judged)
+    lines = ["| figure | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    cells: dict[str, list[str]] = {}
+    for name in names:
+        rows = judged[name]
+        faulty = [r for r in rows if is_fault_run(r) and not below_deficit_floor(r)]
+        apart = [r for r in rows if is_fault_run(r) and below_deficit_floor(r)]
+        n = len(faulty)
+        detected = sum(r["detection_time_s"] not in ("", "None") for r in faulty)
+        kinds = [r for r in faulty if r["kind_correct"] in ("True", "False")]
+        fa = FalseAlarms.of(rows)
+        free_rate = fa.free_alarms / fa.free_hours if fa.free_hours else math.nan
+        rate, upper = false_alarm_rate(fa.alarms, fa.hours)
+        values = {
+            "detection rate": _rate(detected, n),
+            "detection rate, 95 % lower bound (Clopper-Pearson)": f"{detection_rate(detected, n)[1]:.3f}",
+            "missed detections": str(n - detected),
+            "declared only after the fault ended": str(sum(r["detection_late"] == "True" for r in faulty)),
+            "correct isolation rate": _rate(sum(r["correct"] == "True" for r in faulty), n),
+            "fault kind right": _rate(sum(r["kind_correct"] == "True" for r in faulty), n) if kinds else "-",
+            f"deficit runs under {DEFICIT_FLOOR_NS:g} N s, counted apart (detected)": (
+                f"{len(apart)} ({sum(r['detection_time_s'] not in ('', 'None') for r in apart)})"
+            ),
+            "false alarms, fault-free runs": f"{fa.free_alarms}/{fa.free_runs} runs, {free_rate:.3f} per hour",
+            "false alarms before the onset, fault runs": f"{fa.onset_alarms}/{fa.onset_runs} runs",
+            "false alarms per hour of fault-free flight, 95 % upper bound": (
+                f"{fa.alarms} in {fa.hours:.2f} h = {rate:.4f}, upper {upper:.4f}"
+            ),
+        }
+        for what, column, unit in (
+            ("‖r‖", "max_fault_free_norm", " (m)"),
+            ("statistic", "max_fault_free_statistic", ""),
+        ):
+            values[f"largest armed fault-free {what}{unit}"] = _cell(_largest(rows, column), ".6g")
+        for what, value in values.items():
+            cells.setdefault(what, []).append(value)
+    return lines + [f"| {what} | " + " | ".join(values) + " |" for what, values in cells.items()]
+
+
+def _groups(judged: dict[str, list[Row]]) -> list[str]:
+    lines = [
+        "| scheme | group | runs | detected | 95 % lower | correct | kind right | detection median (s) | p95 | "
+        "worst | correct isolation median (s) | p95 | worst | magnitude error median | worst | "
+        f"deficit under {DEFICIT_FLOOR_NS:g} N s, apart (detected) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     kinds = [k.value for k in FaultType]
 
     def order(name: str) -> tuple[int, int, str]:  # the same table whatever order the runs ended in
@@ -70,22 +373,105 @@ def aggregates_markdown(rows: list[dict[str, str]], planned: int) -> str:
             return (0, kinds.index(rest.split()[0]), rest)
         return (1, int(rest), "")
 
-    for name, rs in sorted(groups.items(), key=lambda g: order(g[0])):
-        det = [x for r in rs if (x := optional_float(r["detection_time_s"])) is not None]
-        iso = [x for r in rs if (x := optional_float(r["isolation_time_s"])) is not None and r["correct"] == "True"]
-        lines.append(
-            f"| {name} | {len(rs)} | {len(det)} | {sum(r['correct'] == 'True' for r in rs)} | "
-            f"{stats(det)} | {stats(iso)} |"
-        )
-    lines += roc_lines(faulty, free, hours)
+    for scheme, rows in judged.items():
+        groups: dict[str, list[Row]] = {}
+        for r in rows:
+            if is_fault_run(r):
+                groups.setdefault(f"type {kind_label(r)}", []).append(r)
+                groups.setdefault(f"thruster {r['thruster']}", []).append(r)
+        for name, group in sorted(groups.items(), key=lambda g: order(g[0])):
+            rs = [r for r in group if not below_deficit_floor(r)]
+            apart = [r for r in group if below_deficit_floor(r)]
+            det = [x for r in rs if (x := optional_float(r["detection_time_s"])) is not None]
+            iso = [x for r in rs if (x := optional_float(r["isolation_time_s"])) is not None and r["correct"] == "True"]
+            mag = [x for r in rs if (x := optional_float(r["magnitude_error"])) is not None]
+            estimated = any(r["kind_correct"] in ("True", "False") for r in rs)
+            kind_right = str(sum(r["kind_correct"] == "True" for r in rs)) if estimated else "-"
+            lower = detection_rate(len(det), len(rs))[1] if rs else None
+            lines.append(
+                f"| {scheme} | {name} | {len(rs)} | {len(det)} | {_cell(lower, '.3f')} | "
+                f"{sum(r['correct'] == 'True' for r in rs)} | {kind_right} | {stats(det)} | {stats(iso)} | "
+                f"{_cell(float(np.median(mag)) if mag else None, '.3f')} | {_cell(max(mag) if mag else None, '.3f')} | "
+                f"{len(apart)} ({sum(optional_float(r['detection_time_s']) is not None for r in apart)}) |"
+            )
+    return lines
+
+
+def sweep_lines(scheme: str, rows: list[Row]) -> list[str]:
+    """:func:`scheme_sweep` of one scheme as a markdown table (no lines when there is none)."""
+    points = scheme_sweep(rows)
+    if not points:
+        return []
+    return [
+        "",
+        f"Threshold sweep (ROC) of {scheme}, from the same runs: each of its tests at the factor times its threshold.",
+        "",
+        f"| threshold factor | {thresholds_header(rows)} | detection rate | false-alarm runs (fault-free) | "
+        "false alarms before the onset (fault runs) | false alarms per hour | 95 % upper |",
+        "|---|---|---|---|---|---|---|",
+        *(
+            f"| {p.factor:g} | {p.thresholds} | {p.detection_rate:.3f} | {p.free_alarms}/{p.free_runs} | "
+            f"{p.onset_alarms}/{p.onset_runs} | {p.false_alarms_per_hour:.4f} | {p.upper95_per_hour:.4f} |"
+            for p in points
+        ),
+    ]
+
+
+def judged_by_scheme(rows: list[Row]) -> dict[str, list[Row]]:
+    """The finished rows that judge (validation, or unsplit), per scheme."""
+    return by_scheme([r for r in rows if r["status"] == "ok" and r["seed_set"] in JUDGED_SETS])
+
+
+def aggregates_markdown(rows: list[Row], planned: int) -> str:
+    """The campaign's statistics from its result rows (as read back from results.csv); ``planned`` runs."""
+    ok = [r for r in rows if r["status"] == "ok"]
+    judged = judged_by_scheme(rows)
+    selection = by_scheme([r for r in ok if r["seed_set"] == "selection"])
+    lines = _header(rows, ok, planned)
+    if selection:
+        lines += _selection(selection)
+    if judged:
+        lines += [*_summary(judged), "", *_groups(judged)]
+        for scheme, rs in judged.items():
+            lines += sweep_lines(scheme, rs)
     return "\n".join(lines) + "\n"
+
+
+def roc_figure(rows: list[Row], path: Path) -> Path | None:
+    """Each scheme's sweep as detection rate against false alarms per hour (95 % upper bound as a bar) into the
+    PNG ``path``; None, and no file, when no scheme has a sweep."""
+    sweeps = {name: points for name, rs in judged_by_scheme(rows).items() if (points := scheme_sweep(rs))}
+    if not sweeps:
+        return None
+    # matplotlib only here: the campaign's other commands (--list, the runs) do without it
+    from msr_orchestrator.report.figures import new_figure, save, styled
+
+    with styled():
+        fig = new_figure(5.2, 7.5)
+        ax = fig.subplots()
+        for n, (name, points) in enumerate(sweeps.items()):
+            fa = [p.false_alarms_per_hour for p in points]
+            det = [p.detection_rate for p in points]
+            ax.plot(fa, det, marker="osD^v"[n % 5], color=f"C{n}", label=name)
+            for p in points:
+                ax.plot([p.false_alarms_per_hour, p.upper95_per_hour], [p.detection_rate] * 2, color=f"C{n}", lw=0.8)
+            own = next(p for p in points if p.factor == 1.0)
+            ax.plot(own.false_alarms_per_hour, own.detection_rate, "*", color=f"C{n}", ms=14, mec="black")
+        ax.set_xlabel("false alarms per hour of fault-free flight (bar: to the 95 % upper bound)")
+        ax.set_ylabel("detection rate")
+        ax.set_ylim(-0.03, 1.05)
+        judged = "validation runs" if any(r["seed_set"] == "validation" for r in rows) else "all runs (no seed sets)"
+        ax.set_title(f"Threshold sweep per scheme, {judged} (star: the scheme's own thresholds)")
+        ax.legend(loc="lower right")
+        return save(fig, path)
 
 
 @dataclass(frozen=True)
 class RocPoint:
     factor: float
-    """J_T over the scenario's J_T."""
+    """The scheme's thresholds over its own."""
     threshold_m: float
+    """J_T at this factor, m; NaN for a scheme without the threshold test (32)."""
     detection_rate: float
     false_alarm_runs: int
     fault_free_runs: int
@@ -93,47 +479,24 @@ class RocPoint:
 
 
 def roc_points(
-    faulty: list[dict[str, str]], free: list[dict[str, str]], hours: float, factors: tuple[float, ...] = ROC_FACTORS
+    faulty: list[Row], free: list[Row], hours: float, factors: tuple[float, ...] = ROC_FACTORS
 ) -> list[RocPoint]:
-    """Detection rate against false alarms for other thresholds, from the runs' largest norms.
+    """One scheme's sweep over the given fault runs and fault-free runs (``msr-report``'s figures).
 
-    A fault run is detected at J when its largest armed ‖r‖ while the fault is active reaches J and
-    none before the onset did; a fault-free run raises a false alarm when its largest armed ‖r‖ does.
-    Empty when there are no fault or no fault-free runs, or the rows predate ``max_fault_norm``.
+    As :func:`scheme_sweep`: every test of the scheme at ``factor`` times its threshold, a fault run detected
+    when its statistic reached it while the fault was active and not before the onset; here a fault-free run
+    of ``free`` raises a false alarm when its statistic reached it, counted over ``hours``. Empty when there
+    are no fault or no fault-free runs, or the rows lack the maxima while the fault is active.
     """
-    if (
-        not faulty
-        or not free
-        or any(optional_float(r.get("max_fault_norm", "")) is None and r["detected"] == "True" for r in faulty)
-    ):
+    if not free or not sweepable(faulty):
         return []
-    j_t = float(faulty[0]["threshold"])
-    before = np.array([optional_float(r["max_fault_free_norm"]) or 0.0 for r in faulty])
-    during = np.array([optional_float(r.get("max_fault_norm", "")) or 0.0 for r in faulty])
-    ff = np.array([optional_float(r["max_fault_free_norm"]) or 0.0 for r in free])
+    j_t = _threshold(faulty[0], "threshold")
+    ratios = np.array([statistic_ratios(r) for r in faulty])
+    before_free = np.array([statistic_ratios(r)[0] for r in free])
     points = []
-    for factor in factors:
-        j = factor * j_t
-        fa = int(np.sum(ff >= j))
-        det = float(np.mean((during >= j) & (before < j)))
-        points.append(RocPoint(factor, j, det, fa, int(ff.size), fa / hours if hours else float("nan")))
+    for f in factors:
+        fa = int(np.sum(before_free >= f))
+        det = float(np.mean((ratios[:, 1] >= f) & (ratios[:, 0] < f)))
+        j = math.nan if j_t is None else f * j_t
+        points.append(RocPoint(f, j, det, fa, len(free), fa / hours if hours else math.nan))
     return points
-
-
-def roc_lines(faulty: list[dict[str, str]], free: list[dict[str, str]], hours: float) -> list[str]:
-    """:func:`roc_points` as a markdown table (no lines when there are none)."""
-    points = roc_points(faulty, free, hours)
-    if not points:
-        return []
-    return [
-        "",
-        "Threshold sweep (ROC) from the same runs:",
-        "",
-        "| J_T / scenario J_T | J_T (m) | detection rate | false-alarm runs (fault-free) | false alarms per hour |",
-        "|---|---|---|---|---|",
-        *(
-            f"| {p.factor:g} | {p.threshold_m:.4g} | {p.detection_rate:.3f} | {p.false_alarm_runs}/{p.fault_free_runs} "
-            f"| {p.false_alarms_per_hour:.3f} |"
-            for p in points
-        ),
-    ]

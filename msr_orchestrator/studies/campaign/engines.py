@@ -1,4 +1,5 @@
-"""Where a campaign's runs execute: one run (:func:`execute`) and the engines that run many in parallel.
+"""Where a campaign's runs execute: one run (:func:`execute`, one flight and a row per scheme) and the engines
+that run many in parallel.
 
 Both engines take the same calls (``submit``, ``done``, ``result``, ``close``) and run the same
 :func:`execute`, so they give the same rows: :class:`LocalEngine` a fork pool on this machine,
@@ -7,6 +8,7 @@ Both engines take the same calls (``submit``, ``done``, ``result``, ``close``) a
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import signal
 import sys
@@ -16,17 +18,52 @@ from multiprocessing.pool import AsyncResult
 from pathlib import Path
 from typing import Any, Protocol
 
+import numpy as np
+
 from msr_common.lifecycle import die_with_parent
-from msr_common.scenario import load_scenario
-from msr_fdi_node.evaluation import max_active_norm
+from msr_common.scenario import Scenario, load_scenario
+from msr_fdi_node.evaluation import (
+    armed_time_s,
+    commanded_impulse_ns,
+    evaluate,
+    max_active_norm,
+    max_active_statistic,
+)
+from msr_fdi_node.schemes import scheme_from_scenario
 from msr_orchestrator.studies.campaign.spec import RunSpec
-from msr_orchestrator.studies.fast_path import run_inprocess
+from msr_orchestrator.studies.fast_path import Flight, fly, replay_fdi
 
 
-def execute(base: Path, run: RunSpec) -> dict[str, Any]:
-    """One run, in a worker process: its results.csv row; never raises (a failure is a row with its error)."""
-    row: dict[str, Any] = {
+def with_scheme(scenario: Scenario, name: str) -> Scenario:
+    """``scenario`` with ``fdi.scheme = name`` (a name the spec validated: the scenario needs no new check)."""
+    return scenario.model_copy(update={"fdi": scenario.fdi.model_copy(update={"scheme": name})})
+
+
+def _error(err: Exception) -> str:
+    return f"{type(err).__name__}: {err}".replace("\n", " ")[:500]
+
+
+def _scheme_row(flight: Flight, name: str) -> dict[str, Any]:
+    """The results of scheme ``name`` replayed on ``flight``: its FdiResult and the sweep's maxima."""
+    scenario, fault = flight.scenario, flight.scenario.fault
+    trace = replay_fdi(flight, scheme_from_scenario(with_scheme(scenario, name))).trace
+    return {
+        **evaluate(trace, fault).as_dict(),
+        "max_fault_norm": max_active_norm(trace, fault),
+        "max_fault_statistic": max_active_statistic(trace, fault),
+        "armed_before_onset_s": armed_time_s(trace, math.inf if fault is None else fault.onset_s),
+    }
+
+
+def execute(base: Path, run: RunSpec) -> list[dict[str, Any]]:
+    """One run, in a worker process: flown once, every scheme of ``run`` replayed on that flight (the FDI does
+    not act on it), one results.csv row per scheme; never raises (a failure is a row with its error).
+
+    ``wall_s`` of a row is the flight's wall time plus its scheme's replay, what the row would cost alone.
+    """
+    head: dict[str, Any] = {
         "run_id": run.run_id,
+        "seed_set": run.seed_set,
         "seed": run.seed,
         "thruster": run.thruster,
         "fault_type": run.fault_type,
@@ -37,15 +74,34 @@ def execute(base: Path, run: RunSpec) -> dict[str, Any]:
     t0 = time.monotonic()
     try:
         scenario = load_scenario(base, overrides=list(run.overrides), seed=run.seed)
-        fdi_run = run_inprocess(scenario)
-        row.update(fdi_run.fdi_result().as_dict(), status="ok", error="", sim_s=scenario.time.duration_s)
-        if scenario.fault is not None:
-            row["max_fault_norm"] = max_active_norm(fdi_run.trace, scenario.fault)
+        flight = fly(scenario)
     except Exception as err:  # a failed run is data, not the end of the campaign
-        row.update(status="failed", error=f"{type(err).__name__}: {err}".replace("\n", " ")[:500])
         traceback.print_exc(file=sys.stderr)
-    row["wall_s"] = round(time.monotonic() - t0, 3)
-    return row
+        wall = round(time.monotonic() - t0, 3)
+        return [
+            {**head, "scheme": name, "status": "failed", "error": _error(err), "wall_s": wall}
+            for name in run.schemes or ("",)
+        ]
+    fly_s = time.monotonic() - t0
+    commands = flight.commands
+    impulse = commanded_impulse_ns(
+        np.array([c.t_s for c in commands]),
+        np.array([c.on_times_s for c in commands]),
+        scenario.fault,
+        scenario.thrusters.thrust_n,
+    )
+    rows = []
+    for name in run.schemes or (scenario.fdi.scheme,):
+        t1 = time.monotonic()
+        row = {**head, "scheme": name, "sim_s": scenario.time.duration_s, "deficit_impulse_ns": impulse}
+        try:
+            row.update(_scheme_row(flight, name), status="ok", error="")
+        except Exception as err:  # one scheme failing leaves the others' rows
+            row.update(status="failed", error=_error(err))
+            traceback.print_exc(file=sys.stderr)
+        row["wall_s"] = round(fly_s + time.monotonic() - t1, 3)
+        rows.append(row)
+    return rows
 
 
 class Engine(Protocol):
@@ -55,7 +111,7 @@ class Engine(Protocol):
 
     def done(self, handle: Any) -> bool: ...
 
-    def result(self, handle: Any) -> dict[str, Any]: ...
+    def result(self, handle: Any) -> list[dict[str, Any]]: ...
 
     def close(self) -> None: ...
 
@@ -76,15 +132,15 @@ class LocalEngine:
     def __init__(self, workers: int) -> None:
         self.pool = multiprocessing.get_context("fork").Pool(workers, initializer=_worker_signals)
 
-    def submit(self, base: Path, run: RunSpec) -> AsyncResult[dict[str, Any]]:
+    def submit(self, base: Path, run: RunSpec) -> AsyncResult[list[dict[str, Any]]]:
         return self.pool.apply_async(execute, (base, run))
 
     @staticmethod
-    def done(handle: AsyncResult[dict[str, Any]]) -> bool:
+    def done(handle: AsyncResult[list[dict[str, Any]]]) -> bool:
         return handle.ready()
 
     @staticmethod
-    def result(handle: AsyncResult[dict[str, Any]]) -> dict[str, Any]:
+    def result(handle: AsyncResult[list[dict[str, Any]]]) -> list[dict[str, Any]]:
         return handle.get()
 
     def close(self) -> None:
@@ -119,7 +175,7 @@ class DaskEngine:
         return bool(handle.done())
 
     @staticmethod
-    def result(handle: Any) -> dict[str, Any]:
+    def result(handle: Any) -> list[dict[str, Any]]:
         return handle.result()
 
     def close(self) -> None:

@@ -1,11 +1,13 @@
 """``msr-campaign SPEC.yaml --out DIR``: many fault scenarios on the in-process fast path.
 
 The spec enumerates thrusters x fault types x onsets x seeds, plus fault-free runs, over a base
-scenario. Each run flies the scenario with the graph's cores (:mod:`msr_orchestrator.studies.fast_path`)
-and writes one row to ``DIR/results.csv`` as soon as it ends, so an interrupted campaign
+scenario, in selection and validation seed sets. Each run flies the scenario once with the graph's cores
+(:mod:`msr_orchestrator.studies.fast_path`), replays every FDI scheme of the spec on that flight, and
+writes one row per scheme to ``DIR/results.csv`` as soon as it ends, so an interrupted campaign
 continues where it stopped; a run that raises is recorded as failed with its error and does not
-stop the others. ``DIR/spec.yaml`` and ``DIR/version.txt`` keep what produced the table, and
-``DIR/aggregates.md`` the detection, false-alarm and isolation statistics.
+stop the others. ``DIR/spec.yaml`` and ``DIR/version.txt`` keep what produced the table,
+``DIR/aggregates.md`` the detection, false-alarm and isolation statistics per scheme (from the
+validation seeds) and ``DIR/roc.png`` each scheme's threshold sweep.
 
 ``--engine local`` (default) runs a process pool on this machine; ``--engine dask`` sends the same
 runs to a dask.distributed cluster, a LocalCluster on 127.0.0.1 unless ``--scheduler`` names one.
@@ -28,12 +30,15 @@ from typing import Any
 from msr_common.cli_args import Parser, existing_file, output_dir, workers
 from msr_common.lifecycle import STOP_SIGNALS
 from msr_common.scenario import ScenarioError, load_scenario
-from msr_orchestrator.studies.campaign.aggregates import aggregates_markdown
-from msr_orchestrator.studies.campaign.engines import DaskEngine, Engine, LocalEngine
-from msr_orchestrator.studies.campaign.spec import CampaignError, enumerate_runs, load_spec
+from msr_fdi_node.schemes import scheme_from_scenario
+from msr_orchestrator.studies.campaign.aggregates import aggregates_markdown, roc_figure
+from msr_orchestrator.studies.campaign.engines import DaskEngine, Engine, LocalEngine, with_scheme
+from msr_orchestrator.studies.campaign.spec import CampaignError, RunSpec, enumerate_runs, load_spec
 
 COLUMNS = [
     "run_id",
+    "scheme",
+    "seed_set",
     "status",
     "error",
     "seed",
@@ -51,19 +56,44 @@ COLUMNS = [
     "max_fault_free_norm",
     "max_fault_norm",
     "threshold",
+    "detection_late",
+    "isolation_late",
+    "detected_by",
+    "fault_kind",
+    "kind_correct",
+    "magnitude",
+    "magnitude_error",
+    "onset_error_s",
+    "max_fault_free_statistic",
+    "max_fault_statistic",
+    "statistic_threshold",
+    "fault_free_s",
+    "armed_before_onset_s",
+    "deficit_impulse_ns",
     "sim_s",
     "wall_s",
 ]
-"""``max_fault_free_norm`` (armed, before the onset) and ``max_fault_norm`` (armed, while the fault
-is active) let any other threshold be evaluated from the rows: a threshold sweep without rerunning."""
+"""One row per run and scheme (:class:`msr_fdi_node.evaluation.FdiResult` gives the FDI cells).
+``max_fault_free_norm`` / ``max_fault_free_statistic`` (armed, before the onset) and ``max_fault_norm`` /
+``max_fault_statistic`` (armed, while the fault is active), with ``threshold`` (J_T) and
+``statistic_threshold``, let any other threshold be evaluated from the rows: a threshold sweep without
+rerunning. ``fault_free_s`` is the armed time before the onset or the first false alarm (the exposure to
+false alarms), ``armed_before_onset_s`` the same not stopped at a false alarm (the exposure at a swept
+threshold that raises none). ``deficit_impulse_ns`` is the impulse the faulty thruster was commanded to
+deliver while the fault was active, N s."""
 
 
-def read_done(results: Path) -> dict[str, dict[str, str]]:
-    """The rows of ``results`` by run id; none when the campaign has not started."""
+def read_done(results: Path) -> dict[tuple[str, str], dict[str, str]]:
+    """The rows of ``results`` by (run id, scheme); none when the campaign has not started."""
     if not results.exists():
         return {}
     with results.open(newline="") as f:
-        return {r["run_id"]: r for r in csv.DictReader(f)}
+        return {(r["run_id"], r["scheme"]): r for r in csv.DictReader(f)}
+
+
+def _is_done(run: RunSpec, done_schemes: set[str]) -> bool:
+    """A run is done when each of its schemes has a row (any row, when it runs the scenario's own scheme)."""
+    return bool(done_schemes) and done_schemes.issuperset(run.schemes)
 
 
 class _Progress:
@@ -93,9 +123,18 @@ def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local"
     runs = enumerate_runs(spec)
     for run in runs:  # every run validates before the first one starts
         try:
-            load_scenario(base, overrides=list(run.overrides), seed=run.seed)
+            scenario = load_scenario(base, overrides=list(run.overrides), seed=run.seed)
         except ScenarioError as err:
             raise CampaignError(f"{spec_path}: run {run.run_id}: {err}") from None
+    for i, name in enumerate(spec.schemes or ()):
+        # a scheme that cannot be built stops the campaign before it starts, not in every row; built here,
+        # its design is in the cache the forked workers inherit
+        try:
+            scheme_from_scenario(with_scheme(scenario, name))
+        except Exception as err:
+            raise CampaignError(
+                f"{spec_path}: schemes.{i}={name!r} cannot be built: {type(err).__name__}: {err}"
+            ) from None
     out.mkdir(parents=True, exist_ok=True)
     spec_text = spec_path.read_text()
     stored = out / "spec.yaml"
@@ -112,7 +151,10 @@ def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local"
                 f"{results}: written by another version of msr-campaign (columns differ); choose another --out"
             )
     done = read_done(results)
-    todo = [r for r in runs if r.run_id not in done]
+    schemes_done: dict[str, set[str]] = {}
+    for run_id, scheme in done:
+        schemes_done.setdefault(run_id, set()).add(scheme)
+    todo = [r for r in runs if not _is_done(r, schemes_done.get(r.run_id, set()))]
     progress = _Progress(len(runs), len(runs) - len(todo))
     failed = sum(1 for r in done.values() if r["status"] != "ok")
     new_file = not results.exists()
@@ -142,10 +184,12 @@ def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local"
                     continue
                 for a in ready:
                     pending.remove(a)
-                    row = pool.result(a)
-                    writer.writerow({k: row.get(k) for k in COLUMNS})
+                    for row in pool.result(a):
+                        if (row["run_id"], row["scheme"]) in done:  # kept from a session stopped mid-run
+                            continue
+                        writer.writerow({k: row.get(k) for k in COLUMNS})
+                        failed += row["status"] != "ok"
                     f.flush()
-                    failed += row["status"] != "ok"
                     progress.tick(failed)
     finally:
         pool.close()
@@ -153,7 +197,9 @@ def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local"
             signal.signal(s, handler)
     print(file=sys.stderr)
     rows = list(read_done(results).values())
-    (out / "aggregates.md").write_text(aggregates_markdown(rows, len(runs)))
+    text = aggregates_markdown(rows, len(runs))
+    (out / "aggregates.md").write_text(text)
+    roc_figure(rows, out / "roc.png")
     if interrupted:
         print(
             f"msr-campaign: interrupted; {len(rows)}/{len(runs)} runs are in {results}; "
@@ -161,7 +207,7 @@ def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local"
             file=sys.stderr,
         )
         return 128 + interrupted
-    print(aggregates_markdown(rows, len(runs)))
+    print(text)
     return 0
 
 
