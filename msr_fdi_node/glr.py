@@ -15,10 +15,11 @@ State ``x = (p, v)`` of the chaser relative to the target, Clohessy-Wiltshire dy
 modulator delivers, ``(T/m) R D ū_k``: ``ū_k`` (8,) the exact mean open fractions of the pulses of the
 last commands (their on-times, rise times and delays, :class:`msr_dynamics_node.pulses.PulseTrain`),
 ``D`` (3, 8) the thruster directions (body), ``R`` body to LVLH from the NAV quaternions (eq. 28). A
-fault of eq. (30) on thruster i adds ``ν g_{h,k}`` with, for the two hypothesis families h:
+fault of eq. (30) on thruster i adds, exactly, for the two hypothesis families:
 
-* excess (stuck open, stuck at c above the command): ``g = (T/m) R d_i``, ``ν ≈ c - ū_i``;
-* deficit (stuck closed, loss of efficiency ψ): ``g = -(T/m) R d_i ū_{i,k}``, ``ν = ψ``.
+* stuck at c (c = 1: stuck open): the thruster delivers c instead of its pulses,
+  ``c g_e + g_d`` with ``g_e = (T/m) R d_i`` and ``g_d = -(T/m) R d_i ū_{i,k}``;
+* loss of efficiency ψ (ψ = 1: stuck closed): ``ψ g_d``.
 
 The unknown initial state is not assumed known: a Kalman filter with a diffuse prior on the velocity
 (:attr:`GlrScheme.VELOCITY_PRIOR_MPS`) estimates it, and its innovations ``γ_k`` (covariance ``V_k``)
@@ -30,14 +31,15 @@ For each hypothesis h and each onset θ of a geometric grid over the last ``hori
 the last ``onsets_per_level`` samples, every 5 for five times as long, every 25 ...: the likelihood of an
 old fault is flat in its onset, that of a recent one is not; Willsky & Jones's window, thinned), the
 innovation signature of a unit fault from θ, ``ρ_k = C φ⁻_k`` with ``φ⁻_k = Φ φ_{k-1} + Γ g_{h,k}`` and
-``φ_k = φ⁻_k - K_k ρ_k`` (the filter's own absorption of the fault), gives the sufficient statistics
-``d = Σ ρᵀ V⁻¹ γ`` and ``S = Σ ρᵀ V⁻¹ ρ``. The log-likelihood ratio maximised over ν in the family's
-feasible interval ``[ν_lo, 1]`` (excess: ``min_excess_fraction``; deficit: 0) is
-``ℓ = ν* d - ν*² S / 2`` with ``ν* = clip(d / S, ν_lo, 1)``; unconstrained it is ``d² / (2S)``. A fault
-is declared when ``max_{h,θ} ℓ`` reaches ``threshold`` once armed. The best hypothesis, held for
-``confirmation_samples`` consecutive samples, is isolated: its thruster, its kind (excess: stuck open if
-``ĉ ≥ KIND_BOUNDARY`` else stuck at ĉ; deficit: stuck closed if ``ψ̂ ≥ KIND_BOUNDARY`` else loss of
-efficiency ψ̂), its magnitude and its onset θ̂.
+``φ_k = φ⁻_k - K_k ρ_k`` (the filter's own absorption of the fault), of ``g_e`` and of ``g_d``, give the
+sufficient statistics ``d = Σ ρᵀ V⁻¹ γ``, ``S = Σ ρᵀ V⁻¹ ρ`` and the cross sum ``S_ed``. The
+log-likelihood ratio is maximised over the magnitude on its physical range (c in
+``[min_excess_fraction, 1]``, ψ in ``[0, 1]``; :meth:`GlrScheme._likelihoods`). A fault is declared
+when ``max_{h,θ} ℓ`` reaches ``threshold`` once armed. The best hypothesis, leading every other by
+``isolation_margin`` for ``confirmation_samples`` consecutive samples, is isolated: its thruster and
+onset θ̂ (replaced later by any onset of the window that explains the data better), its magnitude
+(refining), and, once settled, its kind (stuck open if ``ĉ ≥ KIND_BOUNDARY`` else stuck at ĉ; stuck
+closed if ``ψ̂ ≥ KIND_BOUNDARY`` else loss of efficiency ψ̂; :meth:`GlrScheme._estimate`).
 
 Opposite thrusters (``d_{i+4} = -d_i``) predict the same direction; the two families still differ: an
 excess is a constant force of at least ``min_excess_fraction`` of full thrust, a deficit follows the
@@ -50,8 +52,9 @@ a gap re-initialises the filter and the tests (and re-arms), keeping a declarati
 
 Cost
 ----
-One step is a 6-state Kalman update and ``16 × horizon_s / (Ts × stride)`` 6-state track updates
-(3,200 for the defaults), vectorised; ``msr-bench`` measures it.
+One step is a 6-state Kalman update (constant gains once at the DARE solution) and 16 hypotheses ×
+the grid's onsets (32 for the defaults) 6-state track updates, vectorised: about 0.25-0.35 ms per
+sample here; ``msr-bench`` measures it in the node.
 """
 
 from __future__ import annotations
