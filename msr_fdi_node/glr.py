@@ -91,6 +91,11 @@ LOCKED = -1
 KIND_SIGMA = 0.05
 """Standard error of ĉ or ψ̂ at which the kind is stated: the boundary is then 5 of them from 0.5 and 1."""
 
+KIND_SPREAD = 0.1
+"""Largest distance, in c or ψ, from the stated magnitude to that of any onset not yet ruled out, at which the
+kind is stated (two :data:`KIND_SIGMA`): the magnitude's error from the onset's, which its standard error
+does not hold. Chosen beforehand and checked on the selection seeds only."""
+
 KIND_BOUNDARY = 0.75
 """Estimated c (excess) or ψ (deficit) at and above which a fault reads as stuck open / stuck closed:
 half-way between the campaign's 0.5 faults and the full ones (chosen)."""
@@ -430,17 +435,20 @@ class GlrScheme:
     def _estimate(self, h: int, m: int, llr: Array, nu: Array) -> tuple[int, float, float]:
         """Kind code, magnitude (c or ψ) and onset of hypothesis ``h`` on track ``m``.
 
-        The kind is a candidate (non-zero) only when it holds over the onsets the data cannot yet rule
-        out (log-likelihood ratio within ``isolation_margin`` of the best, as for the thrusters) and the
-        magnitude's standard error ``1 / sqrt(S)`` is at most :data:`KIND_SIGMA`: an onset a few
-        seconds early biases ψ̂ low until the thruster's later pulses tell the onsets apart.
+        The kind is a candidate (non-zero) only when the magnitude is settled: its standard error
+        ``1 / sqrt(S)`` is at most :data:`KIND_SIGMA`, and over the onsets the data cannot yet rule out
+        (log-likelihood ratio within ``isolation_margin`` of the best, as for the thrusters) the magnitude
+        stays within :data:`KIND_SPREAD` of it and on the same side of :data:`KIND_BOUNDARY`. An onset a few
+        seconds early biases ψ̂ low (it spreads the missing thrust over pulses that were whole) until the
+        thruster's later pulses tell the onsets apart.
         """
         magnitude = float(nu[h, m])
         onset = float(self.track_onset[m])
         S = self.track_S[h, m]
-        plausible = (llr[h] >= llr[h, m] - self.settings.isolation_margin) & ~self._empty
-        sides = nu[h, plausible] >= KIND_BOUNDARY
-        if not S > 0 or 1.0 / math.sqrt(S) > KIND_SIGMA or sides.any() != sides.all():
+        plausible = nu[h, (llr[h] >= llr[h, m] - self.settings.isolation_margin) & ~self._empty]
+        sides = plausible >= KIND_BOUNDARY
+        settled = S > 0 and 1.0 / math.sqrt(S) <= KIND_SIGMA and np.max(np.abs(plausible - magnitude)) <= KIND_SPREAD
+        if not settled or sides.any() != sides.all():
             return 0, magnitude, onset
         full = magnitude >= KIND_BOUNDARY
         if h < self.n_thr:

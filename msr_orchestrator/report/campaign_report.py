@@ -1,9 +1,11 @@
 """The report of a campaign folder written by ``msr-campaign``: Table 1 per thruster, aggregates, distributions, ROC.
 
-The rows are read from ``results.csv`` as the campaign reads them back; the aggregates are
+The rows are read from ``results.csv`` as the campaign reads them back. Each FDI scheme replayed on the
+campaign's flights is shown apart, from the runs that judge (validation seeds, or every run of a spec without
+seed sets), as the aggregates count them: the aggregates are
 :func:`msr_orchestrator.studies.campaign.aggregates.aggregates_markdown` and the threshold sweep is
-:func:`msr_orchestrator.studies.campaign.aggregates.roc_points` (for all fault runs and for each fault kind), so the
-figures show exactly the numbers of the tables. The paper's values are those of
+:func:`msr_orchestrator.studies.campaign.aggregates.scheme_sweep` (for all fault runs and for each fault kind), so
+the figures show exactly the numbers of the tables. The paper's values are those of
 :mod:`msr_orchestrator.studies.table1`.
 """
 
@@ -22,7 +24,14 @@ from matplotlib.transforms import blended_transform_factory
 from msr_common.scenario import FaultType
 from msr_orchestrator.report import ReportError
 from msr_orchestrator.report.figures import new_figure, save, styled
-from msr_orchestrator.studies.campaign.aggregates import aggregates_markdown, optional_float, roc_points
+from msr_orchestrator.studies.campaign.aggregates import (
+    SweepPoint,
+    aggregates_markdown,
+    judged_by_scheme,
+    optional_float,
+    scheme_sweep,
+    scheme_sweeps,
+)
 from msr_orchestrator.studies.campaign.runner import COLUMNS
 from msr_orchestrator.studies.campaign.spec import CampaignError, enumerate_runs, load_spec
 from msr_orchestrator.studies.table1 import PAPER_DETECTION_S, PAPER_ISOLATION_S
@@ -73,24 +82,22 @@ def _kind_key(kind: str) -> tuple[int, str]:
 
 @dataclass
 class Split:
-    """The finished runs of a campaign, split as the aggregates split them."""
+    """The finished judged runs of one scheme, split as the aggregates split them."""
 
+    rows: list[Row]
     faulty: list[Row]
     free: list[Row]
-    hours: float
-    """Fault-free sim time, h."""
     kinds: list[str]
     thrusters: list[int]
 
     @classmethod
     def of(cls, rows: list[Row]) -> Split:
-        ok = [r for r in rows if r["status"] == "ok"]
-        faulty = [r for r in ok if r["thruster"] not in ("", "None")]
-        free = [r for r in ok if r["thruster"] in ("", "None")]
-        hours = sum(float(r["sim_s"]) for r in free) / 3600.0
+        """``rows``: one scheme's judged runs (:func:`.aggregates.judged_by_scheme`)."""
+        faulty = [r for r in rows if r["thruster"] not in ("", "None")]
+        free = [r for r in rows if r["thruster"] in ("", "None")]
         kinds = sorted({kind_of(r) for r in faulty}, key=_kind_key)
         thrusters = sorted({int(r["thruster"]) for r in faulty})
-        return cls(faulty, free, hours, kinds, thrusters)
+        return cls(rows, faulty, free, kinds, thrusters)
 
     def runs(self, kind: str | None = None, thruster: int | None = None) -> list[Row]:
         return [
@@ -114,14 +121,18 @@ def _median_worst(xs: list[float]) -> str:
     return f"{np.median(xs):.2f} ({max(xs):.2f})" if xs else "-"
 
 
+TABLE1_INTRO = (
+    "Fonod et al. flew one simulation per thruster stuck fully open at 1200 s for 60 s. Here, per thruster "
+    "and fault kind: how many runs detected the fault and how many isolated it correctly, the median and "
+    "worst detection time after the onset, and the median and worst isolation time of the correct isolations."
+)
+
+
 def table1_markdown(split: Split) -> str:
-    """Detection and isolation time per thruster and fault kind, beside the paper's Table 1 (stuck open)."""
+    """Detection and isolation time per thruster and fault kind of one scheme, beside the paper's Table 1
+    (stuck open)."""
     th = split.thrusters
     lines = [
-        "Fonod et al. flew one simulation per thruster stuck fully open at 1200 s for 60 s. Here, per thruster "
-        "and fault kind: how many runs detected the fault and how many isolated it correctly, the median and "
-        "worst detection time after the onset, and the median and worst isolation time of the correct isolations.",
-        "",
         "| thruster | " + " | ".join(map(str, th)) + " |",
         "|---|" + "---|" * len(th),
         "| Fonod et al. Table 1: detection (s) | " + " | ".join(f"{PAPER_DETECTION_S[i - 1]:.1f}" for i in th) + " |",
@@ -167,116 +178,110 @@ def _time_axis(ax: Axes, values: list[float]) -> None:
         ax.yaxis.set_minor_formatter(NullFormatter())
 
 
-def times_figure(split: Split, which: str, path: Path) -> Path:
-    """Distribution of detection (``which='detection'``) or correct isolation times, per kind and per thruster."""
+def times_figure(splits: dict[str, Split], which: str, path: Path) -> Path:
+    """Distribution of detection (``which='detection'``) or correct isolation times, per kind and per thruster,
+    one row of panels per scheme."""
     times = detection_times if which == "detection" else isolation_times
-    fig = new_figure(5.2)
-    ax_kind, ax_thr = fig.subplots(1, 2, width_ratios=[1.0, 1.6], sharey=True)
-    top = blended_transform_factory(ax_kind.transData, ax_kind.transAxes)
-    for k, kind in enumerate(split.kinds):
-        runs = split.runs(kind)
-        values = times(runs)
-        _strip(ax_kind, k, values, f"C{k}", 0.5)
-        ax_kind.text(k, 1.01, f"{len(values)}/{len(runs)}", transform=top, ha="center", va="bottom", fontsize=8.5)
-    ax_kind.set_xticks(range(len(split.kinds)), [textwrap.fill(k.replace("_", " "), 10) for k in split.kinds])
-    ax_kind.set_xlim(-0.6, len(split.kinds) - 0.4)
-    _time_axis(ax_kind, times(split.faulty))
-    ax_kind.set_ylabel(f"{'detection' if which == 'detection' else 'correct isolation'} time after the onset (s)")
-    ax_kind.set_title("(a) per fault kind", pad=16)
-    step = 0.8 / max(len(split.kinds), 1)
+    fig = new_figure(4.2 * len(splits) + 1.0)
+    axes = fig.subplots(len(splits), 2, width_ratios=[1.0, 1.6], sharey=True, squeeze=False)
+    every = [x for split in splits.values() for x in times(split.faulty)]
     labelled: set[str] = set()
-    for k, kind in enumerate(split.kinds):
-        for thruster in split.thrusters:
-            x = thruster + (k - (len(split.kinds) - 1) / 2) * step
-            values = times(split.runs(kind, thruster))
-            _strip(ax_thr, x, values, f"C{k}", step * 0.7, label=None if kind in labelled or not values else kind)
-            labelled.update([kind] if values else [])
-    if "stuck_open" in split.kinds:
-        k = split.kinds.index("stuck_open")
-        paper = PAPER_DETECTION_S if which == "detection" else PAPER_ISOLATION_S
-        xs = [i + (k - (len(split.kinds) - 1) / 2) * step for i in split.thrusters]
-        ax_thr.plot(
-            xs,
-            [paper[i - 1] for i in split.thrusters],
-            "x",
-            color="black",
-            ms=7,
-            mew=1.5,
-            label="Fonod et al. Table 1 (stuck open)",
-        )
-    ax_thr.set_xticks(split.thrusters, [f"T{i}" for i in split.thrusters])
-    ax_thr.set_xlabel("faulty thruster")
-    ax_thr.set_title("(b) per thruster and fault kind (black bar: median)", pad=16)
-    fig.legend(loc="outside lower center", ncol=max(len(split.kinds), 1))
+    for row, (scheme, split) in enumerate(splits.items()):
+        ax_kind, ax_thr = axes[row]
+        top = blended_transform_factory(ax_kind.transData, ax_kind.transAxes)
+        for k, kind in enumerate(split.kinds):
+            runs = split.runs(kind)
+            values = times(runs)
+            _strip(ax_kind, k, values, f"C{k}", 0.5)
+            ax_kind.text(k, 1.01, f"{len(values)}/{len(runs)}", transform=top, ha="center", va="bottom", fontsize=8.5)
+        ax_kind.set_xticks(range(len(split.kinds)), [textwrap.fill(k.replace("_", " "), 10) for k in split.kinds])
+        ax_kind.set_xlim(-0.6, len(split.kinds) - 0.4)
+        _time_axis(ax_kind, every)
+        ax_kind.set_ylabel(f"{'detection' if which == 'detection' else 'correct isolation'} time after the onset (s)")
+        named = f"{scheme}: " if len(splits) > 1 else ""
+        ax_kind.set_title(f"({chr(97 + 2 * row)}) {named}per fault kind", pad=16)
+        step = 0.8 / max(len(split.kinds), 1)
+        for k, kind in enumerate(split.kinds):
+            for thruster in split.thrusters:
+                x = thruster + (k - (len(split.kinds) - 1) / 2) * step
+                values = times(split.runs(kind, thruster))
+                _strip(ax_thr, x, values, f"C{k}", step * 0.7, label=None if kind in labelled or not values else kind)
+                labelled.update([kind] if values else [])
+        if "stuck_open" in split.kinds:
+            k = split.kinds.index("stuck_open")
+            paper = PAPER_DETECTION_S if which == "detection" else PAPER_ISOLATION_S
+            xs = [i + (k - (len(split.kinds) - 1) / 2) * step for i in split.thrusters]
+            ax_thr.plot(
+                xs,
+                [paper[i - 1] for i in split.thrusters],
+                "x",
+                color="black",
+                ms=7,
+                mew=1.5,
+                label=None if row else "Fonod et al. Table 1 (stuck open)",
+            )
+        ax_thr.set_xticks(split.thrusters, [f"T{i}" for i in split.thrusters])
+        ax_thr.set_xlabel("faulty thruster")
+        ax_thr.set_title(f"({chr(98 + 2 * row)}) {named}per thruster and fault kind (black bar: median)", pad=16)
+    fig.legend(loc="outside lower center", ncol=max(len(labelled) + 1, 1))
     counted = "runs that detected the fault" if which == "detection" else "correctly isolated runs"
-    fig.suptitle(f"{which.capitalize()} times of the {counted} (a: counted / fault runs of the kind)")
+    fig.suptitle(f"{which.capitalize()} times of the {counted} (numbers: counted / fault runs of the kind)")
     return save(fig, path)
 
 
-def roc_figure(split: Split, path: Path) -> Path | None:
-    """Detection rate against false alarms per hour over the threshold sweep, for all faults and per kind."""
-    every = roc_points(split.faulty, split.free, split.hours)
-    if not every:
+def _own(points: list[SweepPoint]) -> SweepPoint | None:
+    return next((p for p in points if p.factor == 1.0), None)
+
+
+def roc_figure(splits: dict[str, Split], path: Path) -> Path | None:
+    """(a) Detection rate against false alarms per hour over the threshold sweep of each scheme (and of each of
+    its tests alone); then per scheme, the detection rate of each fault kind and the false alarms per hour
+    against the threshold factor."""
+    rows = [r for split in splits.values() for r in split.rows]
+    curves = scheme_sweeps(rows)
+    if not curves:
         return None
-    curves = [("all fault runs", every)] + [
-        (k, roc_points(split.runs(k), split.free, split.hours)) for k in split.kinds
-    ]
-    fig = new_figure(5.2)
-    ax_roc, ax_j = fig.subplots(1, 2)
-    for n, (name, points) in enumerate(curves):
-        # identical curves (stuck open and stuck half open often are) stay visible: larger hollow markers first
-        style = (
-            {"color": "black", "lw": 2.0, "ms": 5, "marker": "o", "zorder": 3}
-            if n == 0
-            else {
-                "color": f"C{n - 1}",
-                "lw": 1.2,
-                "ls": "--",
-                "marker": "osD^v"[(n - 1) % 5],
-                "ms": max(11 - 1.8 * n, 3.0),
-                "mfc": "none",
-            }
-        )
-        fa = [p.false_alarms_per_hour for p in points]
-        det = [p.detection_rate for p in points]
-        ax_roc.plot(fa, det, label=name, **style)
-        ax_j.plot([p.factor for p in points], det, **style)
-    own = next((p for p in every if p.factor == 1.0), None)
-    if own is not None:
-        ax_roc.annotate(
-            f"scenario J_T: {own.detection_rate:.3f}, {own.false_alarms_per_hour:.3f}/h",
-            (own.false_alarms_per_hour, own.detection_rate),
-            xytext=(0.12, 0.45),
-            textcoords="axes fraction",
-            arrowprops={"arrowstyle": "->", "color": "0.3"},
-            fontsize=8.5,
-        )
+    swept = {scheme: split for scheme, split in splits.items() if scheme_sweep(split.rows)}
+    fig = new_figure(5.2, 4.6 * (1 + len(swept)))
+    ax_roc, *ax_kinds = fig.subplots(1, 1 + len(swept))
+    for n, (name, points) in enumerate(curves.items()):
+        style = {"color": f"C{n}", "marker": "osD^v"[n % 5], "ls": "--" if "alone" in name else "-", "ms": 5}
+        ax_roc.plot([p.false_alarms_per_hour for p in points], [p.detection_rate for p in points], label=name, **style)
+        own = _own(points)
+        if own is not None:
+            ax_roc.plot(own.false_alarms_per_hour, own.detection_rate, "*", color=f"C{n}", ms=14, mec="black")
+    # most thresholds give no false alarm and a few very many: linear near zero, logarithmic beyond 0.01 per hour
+    ax_roc.set_xscale("symlog", linthresh=0.01)
+    ax_roc.set_xlim(left=-0.002)
     ax_roc.set_xlabel("false alarms per hour of fault-free flight")
-    ax_roc.set_ylabel("detection rate")
+    ax_roc.set_ylabel("detection rate, all fault kinds")
     ax_roc.set_ylim(-0.03, 1.05)
-    ax_roc.set_title("(a) ROC over the J_T sweep")
-    ax_roc.legend(loc="lower right")
-    ax_j.axvline(1.0, color="0.5", ls=":", lw=1.0)
-    ax_j.set_xlabel(f"J_T / scenario J_T (scenario J_T = {every[0].threshold_m / every[0].factor:.4g} m)")
-    ax_j.set_ylabel("detection rate")
-    ax_j.set_ylim(-0.03, 1.05)
-    ax_fa = ax_j.twinx()
-    ax_fa.plot(
-        [p.factor for p in every],
-        [p.false_alarms_per_hour for p in every],
-        color="tab:red",
-        ls="--",
-        marker="s",
-        ms=4,
-        label="false alarms per hour",
-    )
-    ax_fa.set_ylabel("false alarms per hour", color="tab:red")
-    ax_fa.tick_params(axis="y", colors="tab:red")
-    ax_fa.grid(False)
-    fa_max = max(p.false_alarms_per_hour for p in every)
-    ax_fa.set_ylim(-0.03 * max(fa_max, 1e-3), 1.05 * max(fa_max, 1e-3))
-    ax_j.set_title(f"(b) detection rate and false alarms ({len(split.free)} fault-free runs, {split.hours:.1f} h)")
-    ax_fa.legend(loc="lower right", bbox_to_anchor=(1.0, 0.1))
+    ax_roc.set_title("(a) ROC (star: the scheme's thresholds)")
+    ax_roc.legend(loc="lower right", fontsize=8)
+    for n, (ax, (scheme, split)) in enumerate(zip(ax_kinds, swept.items(), strict=True)):
+        for k, kind in enumerate(split.kinds):
+            points = scheme_sweep(split.rows, kind=kind)
+            ax.plot(
+                [p.factor for p in points],
+                [p.detection_rate for p in points],
+                color=f"C{k}",
+                marker="osD^v"[k % 5],
+                ms=4,
+                label=kind,
+            )
+        every = scheme_sweep(split.rows)
+        ax.axvline(1.0, color="0.5", ls=":", lw=1.0)
+        ax.set_xlabel("thresholds / the scheme's thresholds")
+        ax.set_ylabel("detection rate")
+        ax.set_ylim(-0.03, 1.05)
+        ax.legend(loc="center right", fontsize=8)
+        ax.set_title(f"({chr(98 + n)}) {scheme}: per fault kind")
+        ax_fa = ax.twinx()
+        ax_fa.plot([p.factor for p in every], [p.false_alarms_per_hour for p in every], color="black", ls="--", lw=1.0)
+        fa_max = max(1e-3, *(p.false_alarms_per_hour for p in every))
+        ax_fa.set_ylim(-0.03 * fa_max, 1.05 * fa_max)
+        ax_fa.set_ylabel("false alarms per hour (dashed)")
+        ax_fa.grid(False)
     return save(fig, path)
 
 
@@ -284,19 +289,23 @@ def render_campaign_report(folder: Path, out: Path) -> list[Path]:
     """Write ``report.md`` and the figures of the campaign in ``folder`` into ``out``; returns the files."""
     rows = read_rows(folder / "results.csv")
     planned = planned_runs(folder / "spec.yaml")
-    split = Split.of(rows)
+    splits = {scheme: Split.of(rs) for scheme, rs in judged_by_scheme(rows).items()}
     version = (folder / "version.txt").read_text().strip() if (folder / "version.txt").is_file() else "unknown"
     out.mkdir(parents=True, exist_ok=True)
     figures: list[Path] = []
     with styled():
-        if split.faulty:
+        if any(split.faulty for split in splits.values()):
             figures += [
-                times_figure(split, "detection", out / "detection_times.png"),
-                times_figure(split, "isolation", out / "isolation_times.png"),
+                times_figure(splits, "detection", out / "detection_times.png"),
+                times_figure(splits, "isolation", out / "isolation_times.png"),
             ]
-        roc = roc_figure(split, out / "roc.png")
+        roc = roc_figure(splits, out / "roc.png")
     if roc is not None:
         figures.append(roc)
+    tables = []
+    for scheme, split in splits.items():
+        if split.faulty:
+            tables += [f"Scheme `{scheme}`:", ""] * (len(splits) > 1) + [table1_markdown(split), ""]
     lines = [
         f"# Campaign report: {folder.name}",
         "",
@@ -304,8 +313,7 @@ def render_campaign_report(folder: Path, out: Path) -> list[Path]:
         "",
         "## Detection and isolation per thruster (Table 1)",
         "",
-        table1_markdown(split) if split.faulty else "No fault run finished: nothing to compare with Table 1.",
-        "",
+        *([TABLE1_INTRO, "", *tables] if tables else ["No fault run finished: nothing to compare with Table 1.", ""]),
         "## Aggregates",
         "",
         aggregates_markdown(rows, planned).rstrip("\n"),

@@ -134,6 +134,70 @@ def test_an_interrupted_campaign_resumes_without_redoing_finished_runs(tmp_path:
     assert all(rows[i] == r for i, r in enumerate(first.values()))  # the first session's rows untouched
 
 
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def _campaign_with_workers(tmp_path: Path) -> tuple[subprocess.Popen[str], list[int], list[str], Path]:
+    """A campaign of 10 short runs started in its own session, once its two workers fly and a row is written."""
+    spec = _spec(tmp_path, thrusters="[1, 2, 3, 4, 5, 6, 7, 8]", free=2)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "msr_orchestrator.studies.campaign", str(spec), "--out", str(out), "--workers", "2"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    end = time.monotonic() + 120
+    while time.monotonic() < end and (len(_children(p.pid)) < 2 or not (out / "results.csv").exists()):
+        time.sleep(0.1)
+    workers = _children(p.pid)
+    assert len(workers) == 2, workers
+    return p, workers, cmd, out
+
+
+def _stopped(p: subprocess.Popen[str], workers: list[int]) -> str:
+    try:
+        _, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:  # a campaign that hung is not left behind
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    end = time.monotonic() + 10
+    while time.monotonic() < end and any(_alive(w) for w in workers):
+        time.sleep(0.1)
+    assert not any(_alive(w) for w in workers), "a worker outlived the campaign"
+    return err
+
+
+def test_a_signal_to_the_whole_process_group_stops_the_campaign_and_its_workers(tmp_path: Path) -> None:
+    """``pkill -f msr-campaign`` or a closed terminal signals the campaign and its workers at once."""
+    p, workers, cmd, out = _campaign_with_workers(tmp_path)
+    os.killpg(p.pid, signal.SIGTERM)
+    err = _stopped(p, workers)
+    assert p.returncode == 128 + signal.SIGTERM, err
+    complete = len(_rows(out))  # one scheme: a row per run
+    assert f"msr-campaign: interrupted; {complete}/10 runs are in {out / 'results.csv'}" in err
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert len(_rows(out)) == 10
+
+
+def test_a_worker_killed_mid_run_stops_the_campaign_naming_the_run(tmp_path: Path) -> None:
+    p, workers, _, out = _campaign_with_workers(tmp_path)
+    os.kill(workers[0], signal.SIGKILL)
+    err = _stopped(p, workers)
+    assert p.returncode == 1, err
+    assert re.search(r"msr-campaign: a worker process was lost while flying \S+-s\d+ \(BrokenProcessPool", err)
+    assert re.search(rf"\d+/10 runs are in {re.escape(str(out / 'results.csv'))}; run the same command again", err)
+
+
 @pytest.mark.parametrize(
     ("text", "named"),
     [
@@ -237,6 +301,17 @@ def test_split_seeds_and_schemes_give_their_rows_and_resume_scheme_by_scheme(tmp
     assert (again[-1]["run_id"], again[-1]["scheme"]) == ("fault_free-s12", HALF)
 
 
+def test_a_resumed_run_replays_only_the_schemes_it_lacks(tmp_path: Path) -> None:
+    spec, _ = load_spec(_split_spec(tmp_path))
+    runs = enumerate_runs(spec)
+    first, second = runs[0], runs[1]
+    done = {(first.run_id, "paper"): {}, (second.run_id, "paper"): {}, (second.run_id, HALF): {}}
+    todo = runner._unfinished(runs, done)
+    assert [r.run_id for r in todo] == [r.run_id for r in runs if r is not second]
+    assert todo[0].schemes == (HALF,) and todo[0].overrides == first.overrides and todo[0].seed == first.seed
+    assert all(r.schemes == ("paper", HALF) for r in todo[1:])  # untouched runs keep every scheme
+
+
 def test_a_scheme_that_cannot_be_built_stops_the_campaign_before_it_starts(tmp_path: Path, capsys) -> None:
     spec = _split_spec(tmp_path)
     spec.write_text(spec.read_text().replace(HALF, f"{__name__}:NoSuchScheme"))
@@ -328,6 +403,53 @@ def test_false_alarms_count_each_seeds_fault_free_flight_once_and_only_from_vali
     at_j, at_2j = aggregates.scheme_sweep([r for r in rows if r["seed_set"] == "validation"], factors=(1.0, 2.0))
     assert (at_j.onset_alarms, at_j.false_alarms_per_hour) == (1, pytest.approx(3600.0 / (970.0 + 1370.0)))
     assert (at_2j.onset_alarms, at_2j.upper95_per_hour) == (0, pytest.approx(2.9957 * 3600.0 / 2540.0, rel=1e-4))
+
+
+def test_a_scheme_with_two_tests_is_swept_as_a_whole_each_test_alone_and_per_kind() -> None:
+    both = {"scheme": "paper+glr", "statistic_threshold": 19.0}  # J_T 0.0135 m from _row
+
+    def fault(run_id: str, seed: int, kind: str, before: tuple[float, float], during: tuple[float, float]):
+        return _fault(run_id, seed, kind, 5.0, True) | {
+            k: str(v)
+            for k, v in (
+                both
+                | {"max_fault_free_norm": before[0], "max_fault_free_statistic": before[1]}
+                | {"max_fault_norm": during[0], "max_fault_statistic": during[1]}
+            ).items()
+        }
+
+    rows = [
+        fault("a", 1, "stuck_open", before=(0.0100, 5.0), during=(0.3, 500.0)),  # ratios 0.74, 0.26 / 22, 26
+        fault("b", 2, "loss_of_efficiency", before=(0.0125, 12.0), during=(0.011, 25.0)),  # 0.93, 0.63 / 0.81, 1.32
+        _row("c", 3, max_fault_free_norm=0.0128, max_fault_free_statistic=14.0, **both),  # 0.948, 0.737
+    ]
+    every = aggregates.scheme_sweep(rows, factors=(0.9, 1.0))
+    assert [(p.detection_rate, p.free_alarms, p.onset_alarms) for p in every] == [(0.5, 1, 1), (1.0, 0, 0)]
+    assert every[1].thresholds == "0.0135, 19"
+    sequential = aggregates.scheme_sweep(rows, factors=(0.9, 1.0), tests=(aggregates.SEQUENTIAL_TEST,))
+    assert [(p.detection_rate, p.free_alarms, p.onset_alarms) for p in sequential] == [(1.0, 0, 0), (1.0, 0, 0)]
+    assert sequential[0].thresholds == "17.1"
+    (norm,) = aggregates.scheme_sweep(rows, factors=(1.0,), tests=(aggregates.NORM_TEST,))
+    assert (norm.detection_rate, norm.thresholds) == (0.5, "0.0135")
+    # per kind: the detection rate of that kind's runs, the false alarms of every flight
+    lossy = aggregates.scheme_sweep(
+        rows, factors=(1.25, 1.5), tests=(aggregates.SEQUENTIAL_TEST,), kind="loss_of_efficiency 0.5"
+    )
+    assert [p.detection_rate for p in lossy] == [1.0, 0.0]
+    assert aggregates.scheme_sweep(rows, factors=(0.9,), kind="stuck_open")[0].onset_alarms == 1
+    text = aggregates.aggregates_markdown(rows, 3)
+    for alone, header in (
+        ("", "J_T (m), h"),
+        (", threshold test (32) on ‖r‖ alone", "J_T (m)"),
+        (", sequential test alone", "h"),
+    ):
+        assert f"Threshold sweep (ROC) of paper+glr{alone}, from the same runs" in text
+        assert f"| threshold factor | {header} | detection rate |" in text
+    assert list(aggregates.scheme_sweeps(rows)) == [
+        "paper+glr",
+        "paper+glr, threshold test (32) on ‖r‖ alone",
+        "paper+glr, sequential test alone",
+    ]
 
 
 def test_the_shipped_comparison_specs_reach_300_hours_on_seeds_disjoint_from_the_selection() -> None:

@@ -126,6 +126,25 @@ def test_each_fault_kind_is_isolated_with_its_kind_magnitude_and_onset(inputs, t
     assert int(np.argmax(scores)) + 1 == thruster
 
 
+def test_the_kind_waits_until_every_onset_not_ruled_out_agrees_on_the_magnitude(inputs):
+    """Hypothesis 11 (thruster 4, loss of efficiency) with its best onset on track 0 at ψ̂ = 0.18 and S = 900
+    (standard error 0.033): a second onset 4 nats less likely at ψ̂ = 0.55 keeps the kind unstated; once it is
+    ruled out (more than 5 nats behind), or agrees within 0.1, the kind is stated with the best onset's ψ̂."""
+    glr = GlrScheme(inputs)
+    glr._empty[:2] = False
+    glr.track_onset[:2] = [890.0, 897.5]
+    glr.track_S[11, :2] = 900.0
+    llr, nu = np.zeros_like(glr.track_S), np.zeros_like(glr.track_S)
+    llr[11, :2], nu[11, :2] = [30.0, 26.0], [0.18, 0.55]
+    assert glr._estimate(11, 0, llr, nu) == (0, 0.18, 890.0)
+    llr[11, 1] = 24.9
+    assert glr._estimate(11, 0, llr, nu) == (FAULT_TYPE_CODES[FaultType.LOSS_OF_EFFICIENCY], 0.18, 890.0)
+    llr[11, 1], nu[11, 1] = 26.0, 0.27
+    assert glr._estimate(11, 0, llr, nu)[0] == FAULT_TYPE_CODES[FaultType.LOSS_OF_EFFICIENCY]
+    glr.track_S[11, 0] = 100.0  # standard error 0.1: not settled whatever the onsets say
+    assert glr._estimate(11, 0, llr, nu)[0] == 0
+
+
 def test_a_gap_restarts_the_filter_and_keeps_the_declaration(inputs):
     fault = ThrusterFault(2, FaultType.STUCK_OPEN, 40.0, 1e9)
     statuses = _run(GlrScheme(inputs), _plant(inputs, 1000, seed=4, fault=fault, gap=(600, 620)))
@@ -178,6 +197,9 @@ def test_real_flights_see_the_faults_the_threshold_test_misses(kind, thruster, v
     assert last.isolated_thruster == thruster
     assert last.fault_kind == FAULT_TYPE_CODES[FaultType(kind)]
     assert abs(last.magnitude - (1.0 if value is None else value)) < 0.15
+    # and the magnitude was already right when the kind was first stated
+    first = next(s for s in glr.statuses if s.fault_kind)
+    assert first.fault_kind == last.fault_kind and abs(first.magnitude - (1.0 if value is None else value)) < 0.15
     paper_time = paper.statuses[-1].detection_time_s if paper.statuses[-1].detected else math.inf
     if kind != "stuck_at":  # a deficit is far below J_T: the threshold test is late or never declares
         assert paper_time > last.detection_time_s + 5.0

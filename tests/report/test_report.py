@@ -482,6 +482,37 @@ def test_an_older_results_table_without_max_fault_norm_has_no_roc(campaign_dir: 
     assert "No threshold sweep" in text and "| detection rate | 4/4 = 1.000 |" in text
 
 
+def test_a_campaign_of_two_schemes_is_reported_scheme_by_scheme_from_its_validation_runs(
+    campaign_dir: Path, tmp_path: Path
+) -> None:
+    two = tmp_path / "two"
+    shutil.copytree(campaign_dir, two)
+    rows = _rows(two)
+    (scheme,) = {r["scheme"] for r in rows}
+    # the same flights under a second scheme that declares 10 s later, and a selection row that judges nothing
+    later = [
+        r | {"scheme": "other", "detection_time_s": f"{float(r['detection_time_s']) + 10.0}"}
+        if r["thruster"]
+        else r | {"scheme": "other"}
+        for r in rows
+    ]
+    (t1,) = [r for r in rows if r["thruster"] == "1" and r["fault_type"] == "stuck_open"]
+    selection = t1 | {"run_id": "stuck_open-t1-sel", "seed": "7", "seed_set": "selection", "detection_time_s": "99.0"}
+    with (two / "results.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=campaign.COLUMNS)
+        writer.writeheader()
+        writer.writerows([*rows, *later, selection])
+    assert main([str(two), "--out", str(tmp_path / "out")]) == 0
+    text = (tmp_path / "out" / "report.md").read_text()
+    for name, shift in ((scheme, 0.0), ("other", 10.0)):
+        table = markdown_table(text[text.index(f"Scheme `{name}`:") :], "thruster")
+        det = float(t1["detection_time_s"]) + shift
+        assert table["stuck_open: detected, correctly isolated"][0] == "1/1, 1/1"  # not the selection row's 2/2
+        assert table["stuck_open: detection median (worst) (s)"][0] == f"{det:.2f} ({det:.2f})"
+    for figure in CAMPAIGN_FIGURES:
+        assert_png(tmp_path / "out" / figure)
+
+
 def test_a_results_table_of_something_else_exits_2(campaign_dir: Path, tmp_path: Path, capsys) -> None:
     other = tmp_path / "other"
     shutil.copytree(campaign_dir, other)

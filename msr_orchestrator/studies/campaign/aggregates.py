@@ -104,27 +104,41 @@ def _ratio(r: Row, maximum: str, threshold: str) -> float:
     return -math.inf if m is None or j is None else m / j
 
 
-def statistic_ratios(r: Row) -> tuple[float, float]:
+@dataclass(frozen=True)
+class Test:
+    """One test of a scheme as results.csv records it: its largest armed statistic before the onset and while
+    the fault is active, and its threshold."""
+
+    name: str
+    before: str
+    during: str
+    threshold: str
+
+
+NORM_TEST = Test("threshold test (32) on ‖r‖", "max_fault_free_norm", "max_fault_norm", "threshold")
+SEQUENTIAL_TEST = Test("sequential test", "max_fault_free_statistic", "max_fault_statistic", "statistic_threshold")
+EVERY_TEST = (NORM_TEST, SEQUENTIAL_TEST)
+
+
+def statistic_ratios(r: Row, tests: tuple[Test, ...] = EVERY_TEST) -> tuple[float, float]:
     """(before the onset, while the fault is active): the largest armed statistic over its threshold, over the
-    scheme's tests (‖r‖ against J_T, the sequential statistic against its threshold); -inf where none.
+    scheme's ``tests`` (‖r‖ against J_T, the sequential statistic against its threshold); -inf where none.
 
     At ``f`` times its thresholds a scheme declares before the onset exactly when the first reaches ``f``
     (each test declares when its statistic reaches its threshold), while the fault when the second does.
     """
-    before = max(
-        _ratio(r, "max_fault_free_norm", "threshold"), _ratio(r, "max_fault_free_statistic", "statistic_threshold")
-    )
-    during = max(_ratio(r, "max_fault_norm", "threshold"), _ratio(r, "max_fault_statistic", "statistic_threshold"))
+    before = max(_ratio(r, t.before, t.threshold) for t in tests)
+    during = max(_ratio(r, t.during, t.threshold) for t in tests)
     return before, during
 
 
-def sweepable(faulty: list[Row]) -> bool:
-    """Whether fault runs carry what a sweep needs: for each test with a threshold, its largest statistic while
-    the fault is active (a column older tables lack), and at least one such value."""
-    for maximum, threshold in (("max_fault_norm", "threshold"), ("max_fault_statistic", "statistic_threshold")):
-        if any(_threshold(r, threshold) is not None and maximum not in r for r in faulty):
+def sweepable(faulty: list[Row], tests: tuple[Test, ...] = EVERY_TEST) -> bool:
+    """Whether fault runs carry what a sweep of ``tests`` needs: for each test with a threshold, its largest
+    statistic while the fault is active (a column older tables lack), and at least one such value."""
+    for t in tests:
+        if any(_threshold(r, t.threshold) is not None and t.during not in r for r in faulty):
             return False
-    return any(statistic_ratios(r)[1] > -math.inf for r in faulty)
+    return any(statistic_ratios(r, tests)[1] > -math.inf for r in faulty)
 
 
 @dataclass(frozen=True)
@@ -181,41 +195,46 @@ class SweepPoint:
     """One-sided 95 % upper bound of the false alarms per hour."""
 
 
-def scheme_sweep(rows: list[Row], factors: tuple[float, ...] = ROC_FACTORS) -> list[SweepPoint]:
+def scheme_sweep(
+    rows: list[Row],
+    factors: tuple[float, ...] = ROC_FACTORS,
+    tests: tuple[Test, ...] = EVERY_TEST,
+    kind: str | None = None,
+) -> list[SweepPoint]:
     """Detection rate against false alarms per hour at ``factors`` times the scheme's thresholds.
 
-    ``rows`` are one scheme's judged runs. A fault run is detected at ``f`` when its largest armed statistic
-    while the fault is active reaches ``f`` times its threshold and none before the onset did
+    ``rows`` are one scheme's judged runs; ``tests`` the tests swept (the others are left out, as if the scheme
+    had only these); ``kind`` (a :func:`kind_label`) restricts the detection rate to the fault runs of that kind,
+    the false alarms staying those of every flight. A fault run is detected at ``f`` when its largest armed
+    statistic while the fault is active reaches ``f`` times its threshold and none before the onset did
     (:func:`statistic_ratios`); a distinct fault-free flight raises a false alarm when its largest armed one
     before the onset does. The exposure of a flight without an alarm at ``f`` is its whole armed time before
     the onset (``armed_before_onset_s``), exact; that of a flight with one is its time to the first alarm at
-    the scheme's own thresholds (``fault_free_s``), exact at ``f = 1`` and otherwise the nearest known: the
-    alarm at ``f`` comes no later than that one for ``f < 1`` and no earlier for ``f > 1``. Empty without
-    fault runs or fault-free flights, or when the rows lack the maxima while the fault is active
+    the scheme's own thresholds (``fault_free_s``), exact at ``f = 1`` for every test and otherwise the nearest
+    known: the alarm at ``f`` comes no later than that one for ``f < 1`` and, or for fewer tests, no earlier.
+    Empty without fault runs or fault-free flights, or when the rows lack the maxima while the fault is active
     (:func:`sweepable`).
     """
     faulty = [r for r in rows if is_fault_run(r) and not below_deficit_floor(r)]
     flights = distinct_flights(rows)
-    if not flights or not sweepable(faulty):
+    if not flights or not sweepable(faulty, tests):
         return []
-    ratios = np.array([statistic_ratios(r) for r in faulty]).reshape(-1, 2)
-    before = np.array([statistic_ratios(r)[0] for r in flights])
+    counted = [r for r in faulty if kind is None or kind_label(r) == kind]
+    ratios = np.array([statistic_ratios(r, tests) for r in counted]).reshape(-1, 2)
+    before = np.array([statistic_ratios(r, tests)[0] for r in flights])
     free = np.array([not is_fault_run(r) for r in flights])
     to_alarm = np.array([float(r["fault_free_s"]) for r in flights])
     armed = np.array([optional_float(r.get("armed_before_onset_s")) or float(r["fault_free_s"]) for r in flights])
-    j_t, h = _threshold(faulty[0], "threshold"), _threshold(faulty[0], "statistic_threshold")
-    has_norm, has_statistic = scheme_tests(faulty)
+    swept = [(t, j) for t in scheme_tests(faulty, tests) if (j := _threshold(faulty[0], t.threshold)) is not None]
     points = []
     for f in factors:
         alarms = before >= f
-        shown = [f"{f * j_t:.4g}"] if has_norm and j_t is not None else []
-        shown += [f"{f * h:.4g}"] if has_statistic and h is not None else []
         rate, upper = false_alarm_rate(int(alarms.sum()), float(np.where(alarms, to_alarm, armed).sum()) / 3600.0)
         points.append(
             SweepPoint(
                 factor=f,
-                thresholds=", ".join(shown),
-                detection_rate=float(np.mean((ratios[:, 1] >= f) & (ratios[:, 0] < f))),
+                thresholds=", ".join(f"{f * j:.4g}" for _, j in swept),
+                detection_rate=float(np.mean((ratios[:, 1] >= f) & (ratios[:, 0] < f))) if len(counted) else math.nan,
                 free_alarms=int((alarms & free).sum()),
                 free_runs=int(free.sum()),
                 onset_alarms=int((alarms & ~free).sum()),
@@ -227,21 +246,32 @@ def scheme_sweep(rows: list[Row], factors: tuple[float, ...] = ROC_FACTORS) -> l
     return points
 
 
-def scheme_tests(rows: list[Row]) -> tuple[bool, bool]:
-    """Whether one scheme's rows show a threshold test (32) on ‖r‖ and a sequential test: an armed ‖r‖ while a
-    fault was active with a J_T, and a threshold of the statistic."""
-    return (
-        any(
-            optional_float(r.get("max_fault_norm")) is not None and _threshold(r, "threshold") is not None for r in rows
-        ),
-        any(_threshold(r, "statistic_threshold") is not None for r in rows),
-    )
+def scheme_tests(rows: list[Row], tests: tuple[Test, ...] = EVERY_TEST) -> list[Test]:
+    """Which of ``tests`` one scheme's rows show: a threshold and, while a fault was active, an armed statistic
+    (the sequential test's statistic is always written, ‖r‖ only by schemes that have the test (32))."""
+    return [
+        t
+        for t in tests
+        if any(
+            _threshold(r, t.threshold) is not None
+            and (t is not NORM_TEST or optional_float(r.get(t.during)) is not None)
+            for r in rows
+        )
+    ]
 
 
-def thresholds_header(rows: list[Row]) -> str:
+def thresholds_header(rows: list[Row], tests: tuple[Test, ...] = EVERY_TEST) -> str:
     """The name of the thresholds column of a scheme's sweep table: J_T of (32), the sequential test's, or both."""
-    has_norm, has_statistic = scheme_tests(rows)
-    return ", ".join(["J_T (m)"] * has_norm + ["h"] * has_statistic)
+    return ", ".join("J_T (m)" if t is NORM_TEST else "h" for t in scheme_tests(rows, tests))
+
+
+def separate_tests(rows: list[Row]) -> list[tuple[str, tuple[Test, ...]]]:
+    """The sweeps worth showing for one scheme: all its tests together and, when it has two, each alone; none
+    when the rows lack what sweeping the scheme needs (:func:`sweepable`)."""
+    if not sweepable([r for r in rows if is_fault_run(r)]):
+        return []
+    present = tuple(scheme_tests(rows))
+    return [("", present)] + [(f", {t.name} alone", (t,)) for t in present] * (len(present) > 1)
 
 
 def _seed_ranges(seeds: set[int]) -> str:
@@ -398,23 +428,28 @@ def _groups(judged: dict[str, list[Row]]) -> list[str]:
 
 
 def sweep_lines(scheme: str, rows: list[Row]) -> list[str]:
-    """:func:`scheme_sweep` of one scheme as a markdown table (no lines when there is none)."""
-    points = scheme_sweep(rows)
-    if not points:
-        return []
-    return [
-        "",
-        f"Threshold sweep (ROC) of {scheme}, from the same runs: each of its tests at the factor times its threshold.",
-        "",
-        f"| threshold factor | {thresholds_header(rows)} | detection rate | false-alarm runs (fault-free) | "
-        "false alarms before the onset (fault runs) | false alarms per hour | 95 % upper |",
-        "|---|---|---|---|---|---|---|",
-        *(
-            f"| {p.factor:g} | {p.thresholds} | {p.detection_rate:.3f} | {p.free_alarms}/{p.free_runs} | "
-            f"{p.onset_alarms}/{p.onset_runs} | {p.false_alarms_per_hour:.4f} | {p.upper95_per_hour:.4f} |"
-            for p in points
-        ),
-    ]
+    """:func:`scheme_sweep` of one scheme as markdown tables, of all its tests and of each alone
+    (:func:`separate_tests`); no lines when there is none."""
+    lines: list[str] = []
+    for alone, tests in separate_tests(rows):
+        points = scheme_sweep(rows, tests=tests)
+        if not points:
+            continue
+        what = "each of its tests" if not alone and len(tests) > 1 else "its test"
+        lines += [
+            "",
+            f"Threshold sweep (ROC) of {scheme}{alone}, from the same runs: {what} at the factor times its threshold.",
+            "",
+            f"| threshold factor | {thresholds_header(rows, tests)} | detection rate | false-alarm runs (fault-free) | "
+            "false alarms before the onset (fault runs) | false alarms per hour | 95 % upper |",
+            "|---|---|---|---|---|---|---|",
+            *(
+                f"| {p.factor:g} | {p.thresholds} | {p.detection_rate:.3f} | {p.free_alarms}/{p.free_runs} | "
+                f"{p.onset_alarms}/{p.onset_runs} | {p.false_alarms_per_hour:.4f} | {p.upper95_per_hour:.4f} |"
+                for p in points
+            ),
+        ]
+    return lines
 
 
 def judged_by_scheme(rows: list[Row]) -> dict[str, list[Row]]:
@@ -437,10 +472,20 @@ def aggregates_markdown(rows: list[Row], planned: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+def scheme_sweeps(rows: list[Row]) -> dict[str, list[SweepPoint]]:
+    """Every judged scheme's sweep of all its tests, and of each alone where it has two, by curve label."""
+    sweeps = {}
+    for name, rs in judged_by_scheme(rows).items():
+        for alone, tests in separate_tests(rs):
+            if points := scheme_sweep(rs, tests=tests):
+                sweeps[f"{name}{alone}"] = points
+    return sweeps
+
+
 def roc_figure(rows: list[Row], path: Path) -> Path | None:
-    """Each scheme's sweep as detection rate against false alarms per hour (95 % upper bound as a bar) into the
-    PNG ``path``; None, and no file, when no scheme has a sweep."""
-    sweeps = {name: points for name, rs in judged_by_scheme(rows).items() if (points := scheme_sweep(rs))}
+    """Each scheme's sweep (and each of its tests alone) as detection rate against false alarms per hour, the
+    95 % upper bound as a bar, into the PNG ``path``; None, and no file, when no scheme has a sweep."""
+    sweeps = scheme_sweeps(rows)
     if not sweeps:
         return None
     # matplotlib only here: the campaign's other commands (--list, the runs) do without it
@@ -452,7 +497,7 @@ def roc_figure(rows: list[Row], path: Path) -> Path | None:
         for n, (name, points) in enumerate(sweeps.items()):
             fa = [p.false_alarms_per_hour for p in points]
             det = [p.detection_rate for p in points]
-            ax.plot(fa, det, marker="osD^v"[n % 5], color=f"C{n}", label=name)
+            ax.plot(fa, det, marker="osD^v"[n % 5], color=f"C{n}", ls="--" if "alone" in name else "-", label=name)
             for p in points:
                 ax.plot([p.false_alarms_per_hour, p.upper95_per_hour], [p.detection_rate] * 2, color=f"C{n}", lw=0.8)
             own = next(p for p in points if p.factor == 1.0)
@@ -464,39 +509,3 @@ def roc_figure(rows: list[Row], path: Path) -> Path | None:
         ax.set_title(f"Threshold sweep per scheme, {judged} (star: the scheme's own thresholds)")
         ax.legend(loc="lower right")
         return save(fig, path)
-
-
-@dataclass(frozen=True)
-class RocPoint:
-    factor: float
-    """The scheme's thresholds over its own."""
-    threshold_m: float
-    """J_T at this factor, m; NaN for a scheme without the threshold test (32)."""
-    detection_rate: float
-    false_alarm_runs: int
-    fault_free_runs: int
-    false_alarms_per_hour: float
-
-
-def roc_points(
-    faulty: list[Row], free: list[Row], hours: float, factors: tuple[float, ...] = ROC_FACTORS
-) -> list[RocPoint]:
-    """One scheme's sweep over the given fault runs and fault-free runs (``msr-report``'s figures).
-
-    As :func:`scheme_sweep`: every test of the scheme at ``factor`` times its threshold, a fault run detected
-    when its statistic reached it while the fault was active and not before the onset; here a fault-free run
-    of ``free`` raises a false alarm when its statistic reached it, counted over ``hours``. Empty when there
-    are no fault or no fault-free runs, or the rows lack the maxima while the fault is active.
-    """
-    if not free or not sweepable(faulty):
-        return []
-    j_t = _threshold(faulty[0], "threshold")
-    ratios = np.array([statistic_ratios(r) for r in faulty])
-    before_free = np.array([statistic_ratios(r)[0] for r in free])
-    points = []
-    for f in factors:
-        fa = int(np.sum(before_free >= f))
-        det = float(np.mean((ratios[:, 1] >= f) & (ratios[:, 0] < f)))
-        j = math.nan if j_t is None else f * j_t
-        points.append(RocPoint(f, j, det, fa, len(free), fa / hours if hours else math.nan))
-    return points

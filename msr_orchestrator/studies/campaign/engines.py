@@ -3,7 +3,9 @@ that run many in parallel.
 
 Both engines take the same calls (``submit``, ``done``, ``result``, ``close``) and run the same
 :func:`execute`, so they give the same rows: :class:`LocalEngine` a fork pool on this machine,
-:class:`DaskEngine` a dask.distributed cluster.
+:class:`DaskEngine` a dask.distributed cluster. :func:`execute` turns any error of a run into a failed row,
+so an exception from ``result`` means the engine lost the run (a worker killed, out of memory): the
+campaign stops and names it rather than wait for a row that will not come.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import signal
 import sys
 import time
 import traceback
-from multiprocessing.pool import AsyncResult
+from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -127,26 +129,37 @@ def _worker_signals() -> None:
 
 
 class LocalEngine:
-    """A fork pool on this machine (the default)."""
+    """A fork process pool on this machine (the default).
+
+    A :class:`~concurrent.futures.ProcessPoolExecutor` rather than a ``multiprocessing.Pool``: when a worker
+    dies mid-run (a signal sent to the whole process group, the OOM killer) the executor fails the runs it
+    held, where a Pool waits for them forever and can deadlock in ``terminate`` on the task queue's lock the
+    dead worker held.
+    """
 
     def __init__(self, workers: int) -> None:
-        self.pool = multiprocessing.get_context("fork").Pool(workers, initializer=_worker_signals)
+        self.pool = ProcessPoolExecutor(
+            workers, mp_context=multiprocessing.get_context("fork"), initializer=_worker_signals
+        )
 
-    def submit(self, base: Path, run: RunSpec) -> AsyncResult[list[dict[str, Any]]]:
-        return self.pool.apply_async(execute, (base, run))
-
-    @staticmethod
-    def done(handle: AsyncResult[list[dict[str, Any]]]) -> bool:
-        return handle.ready()
+    def submit(self, base: Path, run: RunSpec) -> Future[list[dict[str, Any]]]:
+        return self.pool.submit(execute, base, run)
 
     @staticmethod
-    def result(handle: AsyncResult[list[dict[str, Any]]]) -> list[dict[str, Any]]:
-        return handle.get()
+    def done(handle: Future[list[dict[str, Any]]]) -> bool:
+        return handle.done()
+
+    @staticmethod
+    def result(handle: Future[list[dict[str, Any]]]) -> list[dict[str, Any]]:
+        return handle.result()
 
     def close(self) -> None:
-        # an unfinished run is simply redone next time; the finished ones are on disk already
-        self.pool.terminate()
-        self.pool.join()
+        # an unfinished run is simply redone next time; the finished ones are on disk already. The executor
+        # has no terminate: its workers (a private mapping, the same in every Python this supports) are
+        # stopped here so that shutting down does not wait for the runs in flight
+        for process in list(self.pool._processes.values()):
+            process.terminate()
+        self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 class DaskEngine:

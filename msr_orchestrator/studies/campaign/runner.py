@@ -23,6 +23,7 @@ import json
 import signal
 import sys
 import time
+from dataclasses import replace
 from importlib.metadata import version
 from pathlib import Path
 from typing import Any
@@ -96,6 +97,20 @@ def _is_done(run: RunSpec, done_schemes: set[str]) -> bool:
     return bool(done_schemes) and done_schemes.issuperset(run.schemes)
 
 
+def _unfinished(runs: list[RunSpec], done: dict[tuple[str, str], Any]) -> list[RunSpec]:
+    """The runs of ``runs`` that some scheme's row is missing from, each with only the schemes still to replay;
+    ``done`` keyed by (run id, scheme)."""
+    schemes: dict[str, set[str]] = {}
+    for run_id, scheme in done:
+        schemes.setdefault(run_id, set()).add(scheme)
+    todo = []
+    for r in runs:
+        have = schemes.get(r.run_id, set())
+        if not _is_done(r, have):
+            todo.append(replace(r, schemes=tuple(s for s in r.schemes if s not in have)) if have else r)
+    return todo
+
+
 class _Progress:
     def __init__(self, total: int, already: int) -> None:
         self.total, self.done, self.t0, self.start_done = total, already, time.monotonic(), already
@@ -151,14 +166,12 @@ def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local"
                 f"{results}: written by another version of msr-campaign (columns differ); choose another --out"
             )
     done = read_done(results)
-    schemes_done: dict[str, set[str]] = {}
-    for run_id, scheme in done:
-        schemes_done.setdefault(run_id, set()).add(scheme)
-    todo = [r for r in runs if not _is_done(r, schemes_done.get(r.run_id, set()))]
+    todo = _unfinished(runs, done)
     progress = _Progress(len(runs), len(runs) - len(todo))
     failed = sum(1 for r in done.values() if r["status"] != "ok")
     new_file = not results.exists()
     interrupted = 0  # the stop signal received, 0 none
+    lost = ""  # the run the engine lost, if it lost one
 
     def _interrupt(signum: int, _frame: object) -> None:
         nonlocal interrupted
@@ -172,10 +185,10 @@ def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local"
             if new_file:
                 writer.writeheader()
             queue = iter(todo)
-            pending: list[Any] = []
-            while not interrupted:
+            pending: dict[Any, RunSpec] = {}  # handle -> its run
+            while not interrupted and not lost:
                 while len(pending) < 2 * workers and (nxt := next(queue, None)) is not None:
-                    pending.append(pool.submit(base, nxt))
+                    pending[pool.submit(base, nxt)] = nxt
                 if not pending:
                     break
                 ready = [a for a in pending if pool.done(a)]
@@ -183,8 +196,13 @@ def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local"
                     time.sleep(0.05)
                     continue
                 for a in ready:
-                    pending.remove(a)
-                    for row in pool.result(a):
+                    run = pending.pop(a)
+                    try:
+                        rows = pool.result(a)
+                    except Exception as err:  # execute() records a run's own errors: this is the engine's
+                        lost = f"{run.run_id} ({type(err).__name__}: {err})"
+                        break
+                    for row in rows:
                         if (row["run_id"], row["scheme"]) in done:  # kept from a session stopped mid-run
                             continue
                         writer.writerow({k: row.get(k) for k in COLUMNS})
@@ -196,17 +214,20 @@ def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local"
         for s, handler in previous.items():
             signal.signal(s, handler)
     print(file=sys.stderr)
-    rows = list(read_done(results).values())
+    finished = read_done(results)
+    rows = list(finished.values())
     text = aggregates_markdown(rows, len(runs))
     (out / "aggregates.md").write_text(text)
     roc_figure(rows, out / "roc.png")
-    if interrupted:
+    complete = len(runs) - len(_unfinished(runs, finished))
+    if interrupted or lost:
+        # a signal to the whole process group (Ctrl-C, kill) also stops the workers, which loses their runs
+        why = "interrupted" if interrupted else f"a worker process was lost while flying {lost}"
         print(
-            f"msr-campaign: interrupted; {len(rows)}/{len(runs)} runs are in {results}; "
-            "run the same command again to finish",
+            f"msr-campaign: {why}; {complete}/{len(runs)} runs are in {results}; run the same command again to finish",
             file=sys.stderr,
         )
-        return 128 + interrupted
+        return 128 + interrupted if interrupted else 1
     print(text)
     return 0
 
