@@ -14,8 +14,8 @@
 #   fault-free runs:                   500 x (1400 - 30) s = 685 000 s = 190.3 h
 #   together                           1 102 600 s = 306.3 h >= 300 h (a 95 % upper bound of
 #                                      3.0 / 306 h = 0.0098 false alarms per hour with none)
-# 980 runs of 1400 s, each flown once and replayed three times (the three replays cost about what the
-# flight does: 16 s each here on a loaded machine): about 2 hours on 2 idle workers.
+# 980 runs of 1400 s, each flown once and replayed twice (about 12 s of one worker per flight and replay
+# here): about 2.2 hours on 2 idle workers.
 base: ../stuck_open.yaml
 overrides: []  # the thresholds chosen on the selection seeds, e.g. [fdi.glr.threshold=20]
 schemes: [paper, paper+glr]  # the GLR alone is the statistic columns of the paper+glr rows (its ROC)
