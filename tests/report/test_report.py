@@ -81,14 +81,19 @@ def _files(stdout: str) -> list[str]:
 # ---------------------------------------------------------------------------------------------- bag
 
 
-@pytest.fixture(scope="module")
-def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("report-bag") / "run"
+def _short_run(tmp_path_factory: pytest.TempPathFactory, scheme: str) -> Path:
+    """60 s of the graph on stuck_open.yaml, thruster 1 open from 40 s for 15 s, with ``fdi.scheme = scheme``."""
+    out = tmp_path_factory.mktemp(f"report-{scheme}") / "run"
     args = ("--set", "time.duration_s=60", "--set", "fault.onset_s=40", "--set", "fault.duration_s=15")
-    # the paper's scheme alone: no scheme.png (test_report_of_a_glr_run covers the sequential test's outputs)
-    done = _graph_helpers().run_msr("stuck_open.yaml", out, *args, "--set", "fdi.scheme=paper", timeout=180)
+    done = _graph_helpers().run_msr("stuck_open.yaml", out, *args, "--set", f"fdi.scheme={scheme}", timeout=180)
     assert done.returncode == 0, done.stderr
     return out
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    # the paper's scheme alone: no scheme.png (test_report_of_a_glr_run covers the sequential test's outputs)
+    return _short_run(tmp_path_factory, "paper")
 
 
 @pytest.mark.graph
@@ -202,11 +207,7 @@ def test_a_path_that_is_neither_exits_2(tmp_path: Path, capsys) -> None:
 @pytest.fixture(scope="module")
 def glr_run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The same short flight with the GLR scheme: a sequential statistic, an estimate and scores to report."""
-    out = tmp_path_factory.mktemp("report-glr") / "run"
-    args = ("--set", "time.duration_s=60", "--set", "fault.onset_s=40", "--set", "fault.duration_s=15")
-    done = _graph_helpers().run_msr("stuck_open.yaml", out, *args, "--set", "fdi.scheme=glr", timeout=180)
-    assert done.returncode == 0, done.stderr
-    return out
+    return _short_run(tmp_path_factory, "glr")
 
 
 @pytest.mark.graph
