@@ -3,6 +3,9 @@
 Convention (the one of ``geometry_msgs/Quaternion`` and ``scipy.spatial.transform``):
 quaternions are scalar-last ``[x, y, z, w]`` arrays of shape (4,), and ``q_A_B``
 rotates vectors of frame B into frame A, ``v_A = dcm(q_A_B) @ v_B``.
+
+Every function is compiled (:func:`msr_common.jit.njit`): the per-step cores call them from their own
+compiled code and the rest of the project from Python, with the same floats. They take float64 arrays.
 """
 
 from __future__ import annotations
@@ -10,9 +13,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from msr_common.compiled_math import norm
+from msr_common.jit import njit
+
 Array = NDArray[np.float64]
 
 
+@njit
 def dcm(q: Array) -> Array:
     """Rotation matrix (3, 3) of the unit quaternion ``q`` (4,), scalar last."""
     x, y, z, w = q
@@ -25,6 +32,7 @@ def dcm(q: Array) -> Array:
     )
 
 
+@njit
 def from_dcm(r: Array) -> Array:
     """Unit quaternion (4,), scalar last and ``w >= 0``, of the rotation matrix ``r`` (3, 3)."""
     tr = r[0, 0] + r[1, 1] + r[2, 2]
@@ -40,10 +48,11 @@ def from_dcm(r: Array) -> Array:
     else:
         s = 2.0 * np.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
         q = np.array([(r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s, (r[1, 0] - r[0, 1]) / s])
-    q /= np.linalg.norm(q)
+    q /= norm(q)
     return q if q[3] >= 0 else -q
 
 
+@njit
 def multiply(p: Array, q: Array) -> Array:
     """Hamilton product ``p ⊗ q`` (4,), so that ``dcm(p ⊗ q) = dcm(p) @ dcm(q)``."""
     px, py, pz, pw = p
@@ -58,11 +67,13 @@ def multiply(p: Array, q: Array) -> Array:
     )
 
 
+@njit
 def conjugate(q: Array) -> Array:
     """Inverse rotation of the unit quaternion ``q`` (4,)."""
     return np.array([-q[0], -q[1], -q[2], q[3]])
 
 
+@njit
 def relative(q_i_a: Array, q_i_b: Array) -> Array:
     """``q_A_B = conj(q_I_A) ⊗ q_I_B`` (4,), normalised: rotates frame-B vectors into frame A.
 
@@ -70,19 +81,21 @@ def relative(q_i_a: Array, q_i_b: Array) -> Array:
     ``Q_tgt = q_I_LVLH`` and ``Q_chs = q_I_body`` (the quaternion form of :func:`relative_dcm`).
     """
     q = multiply(conjugate(q_i_a), q_i_b)
-    return q / np.linalg.norm(q)
+    return q / norm(q)
 
 
+@njit
 def from_rotation_vector(phi: Array) -> Array:
     """Unit quaternion (4,) of the rotation vector ``phi`` (3,), rad (axis times angle)."""
-    angle = float(np.linalg.norm(phi))
+    angle = norm(phi)
     if angle < 1e-12:
         q = np.array([0.5 * phi[0], 0.5 * phi[1], 0.5 * phi[2], 1.0])
-        return q / np.linalg.norm(q)
+        return q / norm(q)
     s = np.sin(0.5 * angle) / angle
     return np.array([phi[0] * s, phi[1] * s, phi[2] * s, np.cos(0.5 * angle)])
 
 
+@njit
 def error_vector(q_ref: Array, q: Array) -> Array:
     """Small-angle attitude error (3,), rad: twice the vector part of ``q_ref⁻¹ ⊗ q``.
 
@@ -92,12 +105,14 @@ def error_vector(q_ref: Array, q: Array) -> Array:
     return 2.0 * e[:3] if e[3] >= 0 else -2.0 * e[:3]
 
 
+@njit
 def angle_between(p: Array, q: Array) -> float:
     """Angle of the rotation taking ``p`` to ``q``, rad, in [0, π]."""
-    d = abs(float(np.dot(p, q))) / (np.linalg.norm(p) * np.linalg.norm(q))
+    d = abs(float(np.dot(p, q))) / (norm(p) * norm(q))
     return 2.0 * float(np.arccos(min(1.0, d)))
 
 
+@njit
 def unit(q: Array) -> Array | None:
     """``q / ‖q‖`` (4,), or None for a (nearly) zero quaternion (‖q‖² ≤ 1e-12), which names no rotation."""
     n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
@@ -106,6 +121,7 @@ def unit(q: Array) -> Array | None:
     return q / np.sqrt(n2)
 
 
+@njit
 def relative_dcm(q_i_a: Array, q_i_b: Array) -> Array | None:
     """``R_A_B = dcm(q_I_A)ᵀ dcm(q_I_B)`` (3, 3): rotates frame-B vectors into frame A.
 

@@ -6,6 +6,7 @@ in-process runner passes them directly. Arrays are float64; times are sim second
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -181,6 +182,33 @@ class FdiSample:
     excess_scores: Array = field(default_factory=lambda: np.zeros(8))
     deficit_scores: Array = field(default_factory=lambda: np.zeros(8))
 
+    @classmethod
+    def fast(cls, **fields: object) -> FdiSample:
+        """``FdiSample(**fields)``, built without the frozen dataclass's one ``__setattr__`` per field.
+
+        The same object (fields, defaults and fresh default arrays) at a fraction of the cost: the dataclass's
+        ``__init__`` costs more than a compiled FDI step. Raises TypeError, as ``__init__`` would, for an
+        unknown or a missing field.
+        """
+        values = {**_FDI_DEFAULTS, **fields}
+        for name, factory in _FDI_FACTORIES:
+            if name not in values:
+                values[name] = factory()
+        if values.keys() != _FDI_NAMES:
+            raise TypeError(
+                f"FdiSample.fast: unknown {sorted(values.keys() - _FDI_NAMES)}, missing "
+                f"{sorted(_FDI_NAMES - values.keys())}"
+            )
+        sample = object.__new__(cls)
+        object.__setattr__(sample, "__dict__", {name: values[name] for name in _FDI_ORDER})  # __init__'s order
+        return sample
+
+
+_FDI_FIELDS = dataclasses.fields(FdiSample)
+_FDI_DEFAULTS = {f.name: f.default for f in _FDI_FIELDS if f.default is not dataclasses.MISSING}
+_FDI_FACTORIES = tuple((f.name, f.default_factory) for f in _FDI_FIELDS if f.default_factory is not dataclasses.MISSING)
+_FDI_ORDER = tuple(f.name for f in _FDI_FIELDS)
+_FDI_NAMES = frozenset(_FDI_ORDER)
 
 DETECTED_BY_THRESHOLD = 1
 """:attr:`FdiSample.detected_by`: the threshold test (32) on ‖r(k)‖₂ declared."""

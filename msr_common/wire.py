@@ -63,6 +63,25 @@ def through_stamp(t_s: float) -> float:
     return to_s(to_ns(t_s))
 
 
+def nav_as_received(nav: NavSample) -> NavSample:
+    """``nav`` as a node decodes it from its message: both times through their stamps."""
+    return NavSample(
+        through_stamp(nav.t_s), through_stamp(nav.measurement_t_s), nav.lidar_position_m, nav.q_chaser,
+        nav.q_target, nav.valid,
+    )  # fmt: skip
+
+
+_ZERO3 = np.zeros(3)
+_ZERO3.setflags(write=False)
+
+
+def command_as_received(cmd: CommandSample) -> CommandSample:
+    """``cmd`` as a node decodes it from its ``ThrusterCommand``: time through its stamp, no wrench (zeros)."""
+    return CommandSample(
+        through_stamp(cmd.t_s), cmd.open_rates, cmd.on_times_s, cmd.delay_s, cmd.rise_times_s, _ZERO3, _ZERO3
+    )
+
+
 def stamp_ns(stamp: Stamp) -> int:
     """Integer nanoseconds of a ``builtin_interfaces/Time``."""
     return int(stamp.sec) * NS + int(stamp.nanosec)

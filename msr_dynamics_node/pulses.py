@@ -22,30 +22,199 @@ holds the thrust at the substep mean deliver the exact impulse.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
+from msr_common.jit import njit
 from msr_common.samples import CommandSample
 from msr_common.scenario import N_THRUSTERS
-from msr_dynamics_node.thrusters import ThrusterFault
+from msr_dynamics_node.thrusters import (
+    FAULT_BIAS,
+    FAULT_END,
+    FAULT_GAIN,
+    FAULT_INDEX,
+    FAULT_ONSET,
+    ThrusterFault,
+    delivered_open_time,
+    fault_parameters,
+)
 
 Array = NDArray[np.float64]
 
+PULSE_START, PULSE_ON, PULSE_RISE, PULSE_HALF_INV_RISE = range(4)
+"""Planes of a pulse table (4, K, 8) (:func:`pulse_table`): start time s, on-time T, rise time r (s) and
+``1/(2r)`` (1/s; 0.5 where r = 0, any finite value does) of thruster i's pulse of command k."""
 
-def _ramp_open_time(x: Array, r: Array, half_inv_r: Array) -> Array:
-    """``∫_{-∞}^{x} clip(ξ, 0, r)/r dξ``: 0 (x<=0), x²/(2r) (0<x<r), x - r/2 (x>=r).
 
-    ``half_inv_r`` is ``1/(2r)``, any finite value where ``r = 0``. Works in place on temporaries.
+@njit
+def _ramp_open_time(x: float, r: float, half_inv_r: float) -> float:
+    """``∫_{-∞}^{x} clip(ξ, 0, r)/r dξ``: 0 (x<=0), x²/(2r) (0<x<r), x - r/2 (x>=r); ``half_inv_r = 1/(2r)``."""
+    xp = max(x, 0.0)
+    xa = min(xp, r)
+    return (xp - xa) + xa * xa * half_inv_r
+
+
+@njit
+def _half_inverse(r: float) -> float:
+    """``1/(2r)`` of a rise time ``r`` (s), 0.5 for ``r = 0`` (the ramp is then never evaluated inside)."""
+    return 0.5 / (r if r > 0.0 else 1.0)
+
+
+@njit
+def _validity_error(on_s: Array, rise_s: Array, delay_s: float) -> int:
+    """0 when every on-time and rise time is finite and >= 0 and the delay too; else 1 (on), 2 (rise), 3 (delay)."""
+    for x in on_s:
+        if not (math.isfinite(x) and x >= 0.0):
+            return 1
+    for x in rise_s:
+        if not (math.isfinite(x) and x >= 0.0):
+            return 2
+    if not (math.isfinite(delay_s) and delay_s >= 0.0):
+        return 3
+    return 0
+
+
+@njit
+def pulse_table(start_s: Array, on_s: Array, rise_s: Array) -> Array:
+    """Pulse table (4, K, 8) (planes :data:`PULSE_START` ... :data:`PULSE_HALF_INV_RISE`) of (K, 8) arrays, s."""
+    table = np.empty((4, start_s.shape[0], start_s.shape[1]))
+    table[PULSE_START] = start_s
+    table[PULSE_ON] = on_s
+    table[PULSE_RISE] = rise_s
+    for k in range(start_s.shape[0]):
+        for i in range(start_s.shape[1]):
+            table[PULSE_HALF_INV_RISE, k, i] = _half_inverse(rise_s[k, i])
+    return table
+
+
+@njit
+def book_command(table: Array, end_s: Array, n: int, t_k: float, delay_s: float, on_s: Array, rise_s: Array) -> int:
+    """Add one command's pulses to the first ``n`` of a pulse table in flight; returns the new count.
+
+    Rows whose pulses are all over by ``t_k`` (``end_s[k] <= t_k``, s) are dropped first, keeping
+    the order of the others. The command (stamped ``t_k``; its delay, on-times and rise times, s) is
+    appended when it fires at all, and ends after ``t_k``. The table (4, cap, 8) and ``end_s`` (cap,)
+    must have room for ``n + 1`` rows.
     """
-    xp = np.maximum(x, 0.0)
-    xa = np.minimum(xp, r)
-    xp -= xa
-    xa *= xa
-    xa *= half_inv_r
-    xp += xa
-    return xp
+    kept = 0
+    for k in range(n):
+        if end_s[k] > t_k:
+            if kept != k:
+                table[:, kept] = table[:, k]
+                end_s[kept] = end_s[k]
+            kept += 1
+    start = t_k + delay_s
+    end = -math.inf
+    fires = False
+    for i in range(on_s.size):
+        end = max(end, start + on_s[i] + rise_s[i])
+        fires = fires or on_s[i] > 0.0
+    if end > t_k and fires:
+        for i in range(on_s.size):
+            table[PULSE_START, kept, i] = start
+            table[PULSE_ON, kept, i] = on_s[i]
+            table[PULSE_RISE, kept, i] = rise_s[i]
+            table[PULSE_HALF_INV_RISE, kept, i] = _half_inverse(rise_s[i])
+        end_s[kept] = end
+        kept += 1
+    return kept
+
+
+@njit
+def open_times(t_s: Array, table: Array, n: int) -> Array:
+    """Cumulative open time ``∫_{-∞}^{t} p`` (B, 8), s, at times ``t_s`` (B,), of the first ``n`` rows of ``table``."""
+    out = np.empty((t_s.size, table.shape[2]))
+    for b in range(t_s.size):
+        t = t_s[b]
+        for i in range(table.shape[2]):
+            acc = 0.0
+            for k in range(n):
+                start = table[PULSE_START, k, i]
+                r, hr = table[PULSE_RISE, k, i], table[PULSE_HALF_INV_RISE, k, i]
+                up = _ramp_open_time(t - start, r, hr)
+                down = _ramp_open_time(t - (start + table[PULSE_ON, k, i]), r, hr)
+                acc += up - down
+            out[b, i] = acc
+    return out
+
+
+@njit
+def _open_time_of(t: float, table: Array, n: int, i: int) -> float:
+    """Cumulative open time of thruster ``i`` alone at ``t``, s, for the fault window's share.
+
+    The ramp-down is taken at ``(t - start) - T``, not ``t - (start + T)`` as in :func:`open_times`:
+    the roundings of the numpy code this replaced, so the share inside the window is unchanged.
+    """
+    acc = 0.0
+    for k in range(n):
+        x = t - table[PULSE_START, k, i]
+        r, hr = table[PULSE_RISE, k, i], table[PULSE_HALF_INV_RISE, k, i]
+        acc += _ramp_open_time(x, r, hr) - _ramp_open_time(x - table[PULSE_ON, k, i], r, hr)
+    return acc
+
+
+@njit
+def pulse_integrals(boundaries_s: Array, table: Array, n: int, fault: Array) -> Array:
+    """Delivered open time (S, 8), s, over each interval ``[b_j, b_{j+1})`` of ``boundaries_s`` (S+1,), increasing.
+
+    The pulses are the first ``n`` rows of ``table`` (:func:`pulse_table`). Inside the window of
+    ``fault`` (:meth:`ThrusterFault.parameters`, :data:`thrusters.NO_FAULT` for none) the faulty
+    thruster's share is replaced by eq. (30) (:func:`thrusters.delivered_open_time`), split exactly
+    at onset and end.
+    """
+    b = boundaries_s
+    cum = open_times(b, table, n)
+    S = b.size - 1
+    integ = np.empty((S, cum.shape[1]))
+    for j in range(S):
+        for i in range(cum.shape[1]):
+            integ[j, i] = cum[j + 1, i] - cum[j, i]
+    i = int(fault[FAULT_INDEX])
+    if i < 0:
+        return integ
+    for j in range(S):
+        lo = min(max(fault[FAULT_ONSET], b[j]), b[j + 1])  # the part [lo, hi) of the interval inside the window
+        hi = min(max(fault[FAULT_END], b[j]), b[j + 1])
+        overlap = hi - lo
+        if overlap > 0.0:
+            inside = _open_time_of(hi, table, n, i) - _open_time_of(lo, table, n, i)
+            integ[j, i] += delivered_open_time(fault[FAULT_BIAS], fault[FAULT_GAIN], inside, overlap) - inside
+    return integ
+
+
+def command_arrays(command: CommandSample) -> tuple[Array, Array, float]:
+    """On-times (8,), rise times (8,) and delay, s, of one command; validated.
+
+    Raises
+    ------
+    ValueError
+        If an array has the wrong shape or a negative or non-finite entry, or the delay is negative.
+    """
+    on = np.asarray(command.on_times_s, dtype=float)
+    rise = np.asarray(command.rise_times_s, dtype=float)
+    delay = float(command.delay_s)
+    error = _validity_error(on, rise, delay) if on.shape == rise.shape == _THRUSTER_SHAPE else -1
+    if error != 0:
+        raise ValueError(_command_error(command, error, on, rise, delay))
+    return on, rise, delay
+
+
+_THRUSTER_SHAPE = (N_THRUSTERS,)
+
+
+def _command_error(command: CommandSample, error: int, on: Array, rise: Array, delay: float) -> str:
+    """The message of the :func:`_validity_error` code ``error`` (-1: a wrong shape) of ``command``."""
+    prefix = f"command at t={command.t_s}:"
+    if error == -1:
+        name, a = ("on_times_s", on) if on.shape != _THRUSTER_SHAPE else ("rise_times_s", rise)
+        return f"{prefix} {name} must have shape ({N_THRUSTERS},), got {a.shape}"
+    if error == 3:
+        return f"{prefix} delay_s={delay} must be finite and >= 0"
+    name, a = ("on_times_s", on) if error == 1 else ("rise_times_s", rise)
+    return f"{prefix} {name}={a} must be finite and >= 0"
 
 
 def command_pulses(command: CommandSample) -> tuple[Array, Array, Array]:
@@ -56,18 +225,8 @@ def command_pulses(command: CommandSample) -> tuple[Array, Array, Array]:
     ValueError
         If an array has the wrong shape or a negative or non-finite entry, or the delay is negative.
     """
-    on = np.asarray(command.on_times_s, dtype=float)
-    rise = np.asarray(command.rise_times_s, dtype=float)
-    for name, a in (("on_times_s", on), ("rise_times_s", rise)):
-        if a.shape != (N_THRUSTERS,):
-            raise ValueError(f"command at t={command.t_s}: {name} must have shape ({N_THRUSTERS},), got {a.shape}")
-        if not np.all(np.isfinite(a)) or np.any(a < 0):
-            raise ValueError(f"command at t={command.t_s}: {name}={a} must be finite and >= 0")
-    delay = float(command.delay_s)
-    if not np.isfinite(delay) or delay < 0:
-        raise ValueError(f"command at t={command.t_s}: delay_s={delay} must be finite and >= 0")
-    start = np.full(N_THRUSTERS, float(command.t_s) + delay)
-    return start, on, rise
+    on, rise, delay = command_arrays(command)
+    return np.full(N_THRUSTERS, float(command.t_s) + delay), on, rise
 
 
 class PulseTrain:
@@ -89,8 +248,9 @@ class PulseTrain:
                 f"start_s, on_s, rise_s must share a shape (K, {N_THRUSTERS}), got "
                 f"{self.start_s.shape}, {self.on_s.shape}, {self.rise_s.shape}"
             )
-        self._half_inv_rise = 0.5 / np.where(self.rise_s > 0, self.rise_s, 1.0)  # any finite value where r = 0
-        self._edges = np.stack((self.start_s, self.start_s + self.on_s))  # (2, K, 8): ramp-up and ramp-down starts
+        self._table = pulse_table(
+            np.ascontiguousarray(self.start_s), np.ascontiguousarray(self.on_s), np.ascontiguousarray(self.rise_s)
+        )
 
     @classmethod
     def from_commands(cls, commands: Sequence[CommandSample]) -> PulseTrain:
@@ -110,34 +270,21 @@ class PulseTrain:
 
     def open_time(self, t_s: Array | float) -> Array:
         """Cumulative open time ``∫_{-∞}^{t} p`` (..., 8), s, at times ``t_s`` (...), summed over commands."""
-        x = np.asarray(t_s, dtype=float)[..., None, None, None] - self._edges
-        w = _ramp_open_time(x, self.rise_s, self._half_inv_rise)
-        return (w[..., 0, :, :] - w[..., 1, :, :]).sum(axis=-2)
-
-    def _open_time_one(self, t_s: Array, index: int) -> Array:
-        x = np.asarray(t_s, dtype=float)[..., None] - self.start_s[:, index]
-        r, hr, on = self.rise_s[:, index], self._half_inv_rise[:, index], self.on_s[:, index]
-        return (_ramp_open_time(x, r, hr) - _ramp_open_time(x - on, r, hr)).sum(axis=-1)
+        t = np.asarray(t_s, dtype=float)
+        out = open_times(np.ascontiguousarray(t.ravel()), self._table, self.start_s.shape[0])
+        return out.reshape((*t.shape, N_THRUSTERS))
 
     def integrals_on_grid(self, boundaries_s: Array, fault: ThrusterFault | None = None) -> Array:
         """Delivered open time (S, 8), s, over each interval ``[b_j, b_{j+1})`` of ``boundaries_s`` (S+1,).
 
         With a fault, the faulty thruster's share inside the fault window is replaced by
-        eq. (30) (:meth:`ThrusterFault.delivered_integral`), split exactly at onset and end.
+        eq. (30) (:meth:`ThrusterFault.delivered_integral`), split exactly at onset and end
+        (:func:`pulse_integrals`).
         """
         b = np.asarray(boundaries_s, dtype=float)
         if b.ndim != 1 or b.size < 2 or np.any(np.diff(b) <= 0):
             raise ValueError(f"boundaries_s must be 1-D, increasing, with at least 2 entries, got {b}")
-        integ = np.diff(self.open_time(b), axis=0)
-        if fault is not None:
-            lo = np.clip(fault.onset_s, b[:-1], b[1:])
-            hi = np.clip(fault.end_s, b[:-1], b[1:])
-            overlap = hi - lo
-            if np.any(overlap > 0):
-                i = fault.index
-                inside = self._open_time_one(hi, i) - self._open_time_one(lo, i)
-                integ[:, i] += np.where(overlap > 0, fault.delivered_integral(inside, overlap) - inside, 0.0)
-        return integ
+        return pulse_integrals(np.ascontiguousarray(b), self._table, self.start_s.shape[0], fault_parameters(fault))
 
     def mean_fractions_on_grid(self, boundaries_s: Array, fault: ThrusterFault | None = None) -> Array:
         """Exact mean delivered open fraction (S, 8) over each interval of ``boundaries_s`` (S+1,), s."""

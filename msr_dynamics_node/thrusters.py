@@ -2,20 +2,54 @@
 
 Thrusters are numbered 1..8 in the scenario and in :class:`ThrusterFault.thruster`; arrays
 are indexed 0..7. An "open fraction" is the fraction of full thrust a thruster delivers.
+
+The compiled cores take a fault as the plain parameter array of :meth:`ThrusterFault.parameters`
+(:data:`NO_FAULT` for none) and apply eq. (30) with :func:`delivered_open_time`.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linprog
 
+from msr_common.jit import njit
 from msr_common.scenario import N_THRUSTERS, Fault, FaultType, Thrusters
 from msr_common.thruster_layout import wrench_matrix
 
 Array = NDArray[np.float64]
+
+FAULT_INDEX, FAULT_BIAS, FAULT_GAIN, FAULT_ONSET, FAULT_END = range(5)
+"""Entries of the fault parameter array (5,) of :meth:`ThrusterFault.parameters`: the faulty thruster's
+array index 0..7 (-1: no fault), the bias and gain of eq. (30) (:attr:`ThrusterFault.bias`,
+:attr:`ThrusterFault.gain`) and the window ``[onset, end)``, sim s."""
+
+NO_FAULT = np.array([-1.0, 0.0, 1.0, math.inf, -math.inf])
+"""Fault parameter array of a fault-free thruster set (an empty window that never acts)."""
+NO_FAULT.flags.writeable = False
+
+
+@njit
+def delivered_open_time(bias: float, gain: float, nominal_s: float, duration_s: float) -> float:
+    """Delivered open time (fraction × s) of eq. (30) over a stretch inside the fault window.
+
+    ``bias · duration + gain · nominal``: with (bias, gain) from :attr:`ThrusterFault.bias` and
+    :attr:`ThrusterFault.gain`, ``duration`` (s) the length of the stretch and ``nominal`` (s) the
+    integral of the nominal open fraction over it.
+    """
+    return bias * duration_s + gain * nominal_s
+
+
+@njit
+def _delivered_open_times(bias: float, gain: float, nominal_s: Array, duration_s: Array) -> Array:
+    """:func:`delivered_open_time` of each stretch, (n,) from (n,) and (n,)."""
+    out = np.empty(nominal_s.size)
+    for j in range(nominal_s.size):
+        out[j] = delivered_open_time(bias, gain, nominal_s[j], duration_s[j])
+    return out
 
 
 @dataclass(frozen=True)
@@ -129,7 +163,8 @@ class ThrusterFault:
     """One thruster fault of eq. (30), active while ``onset_s <= t < end_s``.
 
     With ``u_f = (I - Ψ) u``: stuck open delivers 1, stuck closed 0, stuck at ``c`` delivers
-    ``c`` (``ψ = 1 - c/u``), loss of efficiency ``ψ`` delivers ``(1 - ψ) u``.
+    ``c`` (``ψ = 1 - c/u``), loss of efficiency ``ψ`` delivers ``(1 - ψ) u``. All four are
+    ``u_f = bias + gain · u`` (:attr:`bias`, :attr:`gain`), which is how the compiled cores apply it.
 
     Attributes
     ----------
@@ -169,19 +204,33 @@ class ThrusterFault:
         """Array index 0..7 of the faulty thruster."""
         return self.thruster - 1
 
+    @property
+    def bias(self) -> float:
+        """Open fraction delivered whatever the command (eq. 30): 1 stuck open, ``c`` stuck at c, else 0."""
+        if self.type is FaultType.STUCK_OPEN:
+            return 1.0
+        if self.type is FaultType.STUCK_AT:
+            return float(self.value)  # type: ignore[arg-type]
+        return 0.0
+
+    @property
+    def gain(self) -> float:
+        """Share of the nominal open fraction still delivered (eq. 30): ``1 - ψ`` for a loss of efficiency, else 0."""
+        if self.type is FaultType.LOSS_OF_EFFICIENCY:
+            return 1.0 - float(self.value)  # type: ignore[arg-type]
+        return 0.0
+
+    def parameters(self) -> Array:
+        """The fault as the compiled cores take it: (5,) array indexed by :data:`FAULT_INDEX` ... :data:`FAULT_END`."""
+        return np.array([float(self.index), self.bias, self.gain, self.onset_s, self.end_s])
+
     def is_active(self, t_s: float) -> bool:
         """Whether the fault acts at time ``t_s``."""
         return self.onset_s <= t_s < self.end_s
 
     def delivered(self, nominal_fraction: float) -> float:
         """Open fraction delivered while active (eq. 30) for a nominal (commanded) fraction."""
-        if self.type is FaultType.STUCK_OPEN:
-            return 1.0
-        if self.type is FaultType.STUCK_CLOSED:
-            return 0.0
-        if self.type is FaultType.STUCK_AT:
-            return float(self.value)  # type: ignore[arg-type]
-        return (1.0 - float(self.value)) * nominal_fraction  # type: ignore[arg-type]
+        return float(delivered_open_time(self.bias, self.gain, float(nominal_fraction), 1.0))
 
     def delivered_integral(self, nominal_integral_s: Array | float, duration_s: Array | float) -> Array:
         """Delivered open time (fraction × s) over stretches inside the window, from their nominal open time.
@@ -197,14 +246,18 @@ class ThrusterFault:
         -------
         ndarray, same shape
             ``duration`` (stuck open), 0 (stuck closed), ``c duration`` (stuck at c) or
-            ``(1 - ψ) nominal`` (loss of efficiency).
+            ``(1 - ψ) nominal`` (loss of efficiency): :func:`delivered_open_time`.
         """
-        nominal = np.asarray(nominal_integral_s, dtype=float)
-        duration = np.asarray(duration_s, dtype=float)
-        if self.type is FaultType.STUCK_OPEN:
-            return duration.copy()
-        if self.type is FaultType.STUCK_CLOSED:
-            return np.zeros_like(duration)
-        if self.type is FaultType.STUCK_AT:
-            return float(self.value) * duration  # type: ignore[arg-type]
-        return (1.0 - float(self.value)) * nominal  # type: ignore[arg-type]
+        nominal, duration = np.broadcast_arrays(
+            np.asarray(nominal_integral_s, dtype=float), np.asarray(duration_s, dtype=float)
+        )
+        out = _delivered_open_times(self.bias, self.gain, nominal.ravel(), duration.ravel())
+        return out.reshape(nominal.shape)
+
+
+def fault_parameters(fault: ThrusterFault | None) -> Array:
+    """:meth:`ThrusterFault.parameters` of ``fault``, or a writeable copy of :data:`NO_FAULT` for None.
+
+    Writeable either way, so that a compiled core takes both with one compiled version.
+    """
+    return NO_FAULT.copy() if fault is None else fault.parameters()

@@ -24,7 +24,18 @@ Each control period ``[t_k, t_k + Ts)`` is integrated in ``substeps`` classical 
 mean of the pulse profile over that step (:mod:`msr_dynamics_node.pulses`), in body axes,
 so the impulse (and the angular impulse in body axes) per step is exact. The quaternion is
 renormalised after every step. The derivative is a scalar transcription of
-:mod:`msr_dynamics_node.environment` (plain float math: it is evaluated 40 times per period).
+:mod:`msr_dynamics_node.environment` (it is evaluated 40 times per period).
+
+Compiled cores
+--------------
+The per-period work is done by compiled kernels (:func:`msr_common.jit.njit`) on plain arrays:
+:func:`derivative` (its constants are the parameter array of :func:`derivative_parameters`),
+:func:`rk4_steps`, :func:`advance_period` (pulse integrals of :mod:`msr_dynamics_node.pulses` with
+the eq. (30) fault, then RK4 over the substeps) and :func:`lvlh_truth`. :class:`World` holds the
+state (19,) and the pulses in flight as arrays and calls them; the node graph and the in-process
+fast path share it, so both give the same floats. The kernels keep the order of operations of the
+numpy code they replaced; its small matrix products (thrust loads, LVLH rotation), which BLAS had
+fused into multiply-adds, are plain sums in index order here, so results moved by the last bit.
 
 Modelled: two-body + J2 gravity, exponential-atmosphere drag (co-rotating atmosphere),
 cannonball SRP with cylindrical shadow, thruster forces and torques, Euler's equations with
@@ -35,23 +46,41 @@ propellant use, drag and SRP torques, plume impingement.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from msr_common import rotations
+from msr_common.jit import njit
 from msr_common.samples import CommandSample, FaultSample, Truth
 from msr_common.scenario import N_THRUSTERS, InitialState, Orbit, Scenario
 from msr_dynamics_node import frames
 from msr_dynamics_node.environment import BallisticCoefficients, MarsEnvironment
-from msr_dynamics_node.pulses import PulseTrain, command_pulses
-from msr_dynamics_node.thrusters import ThrusterFault, ThrusterGeometry
+from msr_dynamics_node.pulses import book_command, command_arrays, pulse_integrals
+from msr_dynamics_node.thrusters import (
+    FAULT_END,
+    FAULT_INDEX,
+    FAULT_ONSET,
+    ThrusterFault,
+    ThrusterGeometry,
+    fault_parameters,
+)
 
 Array = NDArray[np.float64]
 
 STATE_SIZE = 19
+TRUTH_SIZE = 23
+"""Length of the :func:`lvlh_truth` vector: the array fields of :class:`~msr_common.samples.Truth` in order."""
+
+# entries of the derivative_parameters array (see there)
+(
+    _GM, _RADIUS, _RADIUS2, _USE_J2, _KJ2, _USE_DRAG, _H_REF, _INV_H, _W_MARS, _USE_SRP, _SUN_X, _SUN_Y, _SUN_Z,
+    _HD_T, _HD_C, _PS_T, _PS_C, _IX, _IY, _IZ, _CX, _CY, _CZ, _INV_IX, _INV_IY, _INV_IZ, _GG3,
+) = range(27)  # fmt: skip
+N_DERIVATIVE_PARAMETERS = _GG3 + 1
+"""Length of the :func:`derivative_parameters` array."""
 
 
 @dataclass(frozen=True)
@@ -78,120 +107,267 @@ class InertialState:
     rate_body_radps: Array
 
 
-def make_derivative(
+def derivative_parameters(
     environment: MarsEnvironment,
     target: BallisticCoefficients,
     chaser: BallisticCoefficients,
     inertia_kgm2: Sequence[float] | Array,
     *,
     gravity_gradient: bool = True,
-) -> Callable[..., tuple[float, ...]]:
-    """Scalar state derivative of the world, ``f(s, ax, ay, az, tx, ty, tz) -> tuple`` of 19 floats.
+) -> Array:
+    """Constants of :func:`derivative`, a float64 array (:data:`N_DERIVATIVE_PARAMETERS`,), built once per world.
 
-    ``s`` is the 19-float state (see the module docstring); ``(ax, ay, az)`` is the thrust
-    acceleration (N/kg) and ``(tx, ty, tz)`` the thruster torque (N m), both body frame.
-    ``inertia_kgm2`` (3,) are the chaser's principal moments, kg m².
+    ``inertia_kgm2`` (3,) are the chaser's principal moments, kg m²; ``gravity_gradient`` says whether
+    that torque acts on the chaser. A perturbation switched off in ``environment`` (its constant at
+    zero) is skipped by the derivative, not added as zero. Entries: GM (m³/s²), the radius R (m) and
+    R², the J2 switch and ``-3/2 J2 GM R²``, the drag switch, reference altitude (m) and inverse scale
+    height (1/m) of the atmosphere and its rotation rate (rad/s), the SRP switch and the Sun direction,
+    ``-rho_ref Cd A/(2m)`` (1/m) and ``P Cr A/m`` (m/s²) of target and chaser, the principal moments
+    (kg m²), Euler's ``(I_y - I_z)/I_x`` etc., their inverses, and ``3 GM`` (0 without gravity gradient).
     """
     m = environment
+    p = np.zeros(N_DERIVATIVE_PARAMETERS)
     gm = m.gm_m3ps2
     R = m.radius_m
-    R2 = R * R
-    use_j2 = m.j2 != 0.0
-    kj2 = -1.5 * m.j2 * gm * R2
-    use_drag = m.reference_density_kgpm3 > 0.0
-    rho_ref, h_ref, inv_H = m.reference_density_kgpm3, m.reference_altitude_m, 1.0 / m.scale_height_m
-    wm = m.rotation_rate_radps
-    use_srp = m.solar_pressure_npm2 > 0.0
-    sx, sy, sz = (float(c) for c in m.sun_direction)
-    tgt, chs = target, chaser
-    hd_t, hd_c = -0.5 * rho_ref * tgt.drag_m2pkg, -0.5 * rho_ref * chs.drag_m2pkg
-    ps_t, ps_c = m.solar_pressure_npm2 * tgt.srp_m2pkg, m.solar_pressure_npm2 * chs.srp_m2pkg
+    p[_GM], p[_RADIUS], p[_RADIUS2] = gm, R, R * R
+    p[_USE_J2], p[_KJ2] = float(m.j2 != 0.0), -1.5 * m.j2 * gm * (R * R)
+    rho_ref = m.reference_density_kgpm3
+    p[_USE_DRAG], p[_H_REF], p[_INV_H] = float(rho_ref > 0.0), m.reference_altitude_m, 1.0 / m.scale_height_m
+    p[_W_MARS] = m.rotation_rate_radps
+    p[_USE_SRP] = float(m.solar_pressure_npm2 > 0.0)
+    p[_SUN_X], p[_SUN_Y], p[_SUN_Z] = (float(c) for c in m.sun_direction)
+    p[_HD_T], p[_HD_C] = -0.5 * rho_ref * target.drag_m2pkg, -0.5 * rho_ref * chaser.drag_m2pkg
+    p[_PS_T], p[_PS_C] = m.solar_pressure_npm2 * target.srp_m2pkg, m.solar_pressure_npm2 * chaser.srp_m2pkg
     Ix, Iy, Iz = (float(c) for c in inertia_kgm2)
-    cx, cy, cz = (Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz
-    iIx, iIy, iIz = 1.0 / Ix, 1.0 / Iy, 1.0 / Iz
-    gg3 = 3.0 * gm if gravity_gradient else 0.0
-    sqrt, exp = math.sqrt, math.exp
-
-    def env(x, y, z, vx, vy, vz, hd, ps):
-        r2 = x * x + y * y + z * z
-        r = sqrt(r2)
-        k = -gm / (r2 * r)
-        ax, ay, az = k * x, k * y, k * z
-        if use_j2:
-            f = 1.0 - 5.0 * z * z / r2
-            c = kj2 / (r2 * r2 * r)
-            ax += c * x * f
-            ay += c * y * f
-            az += c * z * (f + 2.0)
-        if use_drag:
-            ux, uy = vx + wm * y, vy - wm * x
-            kd = hd * exp((h_ref - (r - R)) * inv_H) * sqrt(ux * ux + uy * uy + vz * vz)
-            ax += kd * ux
-            ay += kd * uy
-            az += kd * vz
-        if use_srp:
-            d = x * sx + y * sy + z * sz
-            if d >= 0.0 or r2 - d * d >= R2:
-                ax -= ps * sx
-                ay -= ps * sy
-                az -= ps * sz
-        return ax, ay, az, r2
-
-    def deriv(s, fx, fy, fz, tx, ty, tz):
-        (rx, ry, rz, vx, vy, vz, dx, dy, dz, ex, ey, ez, qx, qy, qz, qw, wx, wy, wz) = s
-        atx, aty, atz, _ = env(rx, ry, rz, vx, vy, vz, hd_t, ps_t)
-        px, py, pz = rx + dx, ry + dy, rz + dz
-        acx, acy, acz, pr2 = env(px, py, pz, vx + ex, vy + ey, vz + ez, hd_c, ps_c)
-        # thrust acceleration body -> inertial: f + 2w (q×f) + 2 q×(q×f)
-        ux = 2.0 * (qy * fz - qz * fy)
-        uy = 2.0 * (qz * fx - qx * fz)
-        uz = 2.0 * (qx * fy - qy * fx)
-        gx = fx + qw * ux + qy * uz - qz * uy
-        gy = fy + qw * uy + qz * ux - qx * uz
-        gz = fz + qw * uz + qx * uy - qy * ux
-        if gg3:
-            # chaser position in body axes (rotation by the conjugate quaternion)
-            ux = 2.0 * (qz * py - qy * pz)
-            uy = 2.0 * (qx * pz - qz * px)
-            uz = 2.0 * (qy * px - qx * py)
-            bx = px + qw * ux - qy * uz + qz * uy
-            by = py + qw * uy - qz * ux + qx * uz
-            bz = pz + qw * uz - qx * uy + qy * ux
-            k = gg3 / (pr2 * pr2 * sqrt(pr2))
-            tx += k * (Iz - Iy) * by * bz
-            ty += k * (Ix - Iz) * bz * bx
-            tz += k * (Iy - Ix) * bx * by
-        return (
-            vx, vy, vz, atx, aty, atz,
-            ex, ey, ez, acx - atx + gx, acy - aty + gy, acz - atz + gz,
-            0.5 * (qw * wx + qy * wz - qz * wy),
-            0.5 * (qw * wy + qz * wx - qx * wz),
-            0.5 * (qw * wz + qx * wy - qy * wx),
-            -0.5 * (qx * wx + qy * wy + qz * wz),
-            tx * iIx + cx * wy * wz,
-            ty * iIy + cy * wz * wx,
-            tz * iIz + cz * wx * wy,
-        )  # fmt: skip
-
-    return deriv
+    p[_IX], p[_IY], p[_IZ] = Ix, Iy, Iz
+    p[_CX], p[_CY], p[_CZ] = (Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz
+    p[_INV_IX], p[_INV_IY], p[_INV_IZ] = 1.0 / Ix, 1.0 / Iy, 1.0 / Iz
+    p[_GG3] = 3.0 * gm if gravity_gradient else 0.0
+    return p
 
 
-def rk4_step(deriv: Callable[..., tuple[float, ...]], s: Sequence[float], h: float, load: Sequence[float]) -> tuple:
-    """One classical RK4 step of ``deriv`` from state ``s`` (19 floats) over ``h`` s, input ``load`` held.
+@njit
+def _environment(
+    x: float, y: float, z: float, vx: float, vy: float, vz: float, hd: float, ps: float, c: tuple
+) -> tuple[float, float, float, float]:
+    """Environmental acceleration (m/s², MCI) of a body at (x, y, z) m moving at (vx, vy, vz) m/s, and |r|².
 
-    The quaternion (entries 12:16) is renormalised at the end.
+    ``hd = -rho_ref Cd A / (2 m)`` and ``ps = P Cr A / m`` are the body's drag and SRP constants, ``c``
+    the environment's (:func:`_environment_constants`). Formulas of
+    :class:`msr_dynamics_node.environment.MarsEnvironment` (two-body, J2, drag, SRP).
     """
+    gm, R, R2, use_j2, kj2, use_drag, h_ref, inv_H, wm, use_srp, sx, sy, sz = c
+    r2 = x * x + y * y + z * z
+    r = math.sqrt(r2)
+    k = -gm / (r2 * r)
+    ax, ay, az = k * x, k * y, k * z
+    if use_j2:
+        f = 1.0 - 5.0 * z * z / r2
+        cj = kj2 / (r2 * r2 * r)
+        ax += cj * x * f
+        ay += cj * y * f
+        az += cj * z * (f + 2.0)
+    if use_drag:
+        ux, uy = vx + wm * y, vy - wm * x  # velocity relative to the co-rotating atmosphere
+        kd = hd * math.exp((h_ref - (r - R)) * inv_H) * math.sqrt(ux * ux + uy * uy + vz * vz)
+        ax += kd * ux
+        ay += kd * uy
+        az += kd * vz
+    if use_srp:
+        d = x * sx + y * sy + z * sz
+        if d >= 0.0 or r2 - d * d >= R2:  # outside the cylindrical shadow
+            ax -= ps * sx
+            ay -= ps * sy
+            az -= ps * sz
+    return ax, ay, az, r2
+
+
+@njit
+def _environment_constants(p: Array) -> tuple:
+    """The environment's entries of the :func:`derivative_parameters` array ``p``, as :func:`_environment` takes them.
+
+    A tuple of scalars rather than the array: the compiler then inlines :func:`_environment` into
+    :func:`derivative`, with no reference counting of ``p`` per call.
+    """
+    return (
+        p[_GM], p[_RADIUS], p[_RADIUS2], p[_USE_J2] != 0.0, p[_KJ2], p[_USE_DRAG] != 0.0, p[_H_REF], p[_INV_H],
+        p[_W_MARS], p[_USE_SRP] != 0.0, p[_SUN_X], p[_SUN_Y], p[_SUN_Z],
+    )  # fmt: skip
+
+
+@njit
+def derivative(s: Array, p: Array, load: Array, ds: Array) -> None:
+    """State derivative of the world: writes ``ds`` (19,) for the state ``s`` (19,) (see the module docstring).
+
+    Parameters
+    ----------
+    s : ndarray, shape (19,)
+        Stacked state.
+    p : ndarray, shape (N_DERIVATIVE_PARAMETERS,)
+        Constants of :func:`derivative_parameters`.
+    load : ndarray, shape (6,)
+        Thrust acceleration (N/kg) and thruster torque (N m), both body frame.
+    ds : ndarray, shape (19,)
+        Output.
+    """
+    # indexed reads: unpacking an array checks its size at run time, which keeps reference counting in the loop
+    rx, ry, rz, vx, vy, vz = s[0], s[1], s[2], s[3], s[4], s[5]
+    dx, dy, dz, ex, ey, ez = s[6], s[7], s[8], s[9], s[10], s[11]
+    qx, qy, qz, qw, wx, wy, wz = s[12], s[13], s[14], s[15], s[16], s[17], s[18]
+    fx, fy, fz, tx, ty, tz = load[0], load[1], load[2], load[3], load[4], load[5]
+    c = _environment_constants(p)
+    atx, aty, atz, _ = _environment(rx, ry, rz, vx, vy, vz, p[_HD_T], p[_PS_T], c)
+    px, py, pz = rx + dx, ry + dy, rz + dz
+    acx, acy, acz, pr2 = _environment(px, py, pz, vx + ex, vy + ey, vz + ez, p[_HD_C], p[_PS_C], c)
+    # thrust acceleration body -> inertial: f + 2w (q×f) + 2 q×(q×f)
+    ux = 2.0 * (qy * fz - qz * fy)
+    uy = 2.0 * (qz * fx - qx * fz)
+    uz = 2.0 * (qx * fy - qy * fx)
+    gx = fx + qw * ux + qy * uz - qz * uy
+    gy = fy + qw * uy + qz * ux - qx * uz
+    gz = fz + qw * uz + qx * uy - qy * ux
+    if p[_GG3] != 0.0:
+        # chaser position in body axes (rotation by the conjugate quaternion)
+        ux = 2.0 * (qz * py - qy * pz)
+        uy = 2.0 * (qx * pz - qz * px)
+        uz = 2.0 * (qy * px - qx * py)
+        bx = px + qw * ux - qy * uz + qz * uy
+        by = py + qw * uy - qz * ux + qx * uz
+        bz = pz + qw * uz - qx * uy + qy * ux
+        k = p[_GG3] / (pr2 * pr2 * math.sqrt(pr2))
+        Ix, Iy, Iz = p[_IX], p[_IY], p[_IZ]
+        tx += k * (Iz - Iy) * by * bz
+        ty += k * (Ix - Iz) * bz * bx
+        tz += k * (Iy - Ix) * bx * by
+    ds[0], ds[1], ds[2] = vx, vy, vz
+    ds[3], ds[4], ds[5] = atx, aty, atz
+    ds[6], ds[7], ds[8] = ex, ey, ez
+    ds[9], ds[10], ds[11] = acx - atx + gx, acy - aty + gy, acz - atz + gz
+    ds[12] = 0.5 * (qw * wx + qy * wz - qz * wy)
+    ds[13] = 0.5 * (qw * wy + qz * wx - qx * wz)
+    ds[14] = 0.5 * (qw * wz + qx * wy - qy * wx)
+    ds[15] = -0.5 * (qx * wx + qy * wy + qz * wz)
+    ds[16] = tx * p[_INV_IX] + p[_CX] * wy * wz
+    ds[17] = ty * p[_INV_IY] + p[_CY] * wz * wx
+    ds[18] = tz * p[_INV_IZ] + p[_CZ] * wx * wy
+
+
+@njit
+def rk4_steps(s: Array, h: float, p: Array, loads: Array) -> None:
+    """Classical RK4 steps of :func:`derivative` over ``h`` s each, one per row of ``loads``; updates ``s`` (19,).
+
+    ``loads`` (S, 6) holds each step's input (thrust acceleration N/kg, torque N m, body frame), held
+    over its step. The quaternion (entries 12:16) is renormalised after every step.
+    """
+    work = np.empty((5, STATE_SIZE))
+    k1, k2, k3, k4, y = work[0], work[1], work[2], work[3], work[4]
     h2 = 0.5 * h
-    k1 = deriv(s, *load)
-    k2 = deriv([a + h2 * b for a, b in zip(s, k1, strict=False)], *load)
-    k3 = deriv([a + h2 * b for a, b in zip(s, k2, strict=False)], *load)
-    k4 = deriv([a + h * b for a, b in zip(s, k3, strict=False)], *load)
     h6 = h / 6.0
-    out = [a + h6 * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(s, k1, k2, k3, k4, strict=False)]
-    qx, qy, qz, qw = out[12:16]
-    n = 1.0 / math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    out[12:16] = qx * n, qy * n, qz * n, qw * n
-    return tuple(out)
+    for j in range(loads.shape[0]):
+        load = loads[j]
+        derivative(s, p, load, k1)
+        for m in range(STATE_SIZE):
+            y[m] = s[m] + h2 * k1[m]
+        derivative(y, p, load, k2)
+        for m in range(STATE_SIZE):
+            y[m] = s[m] + h2 * k2[m]
+        derivative(y, p, load, k3)
+        for m in range(STATE_SIZE):
+            y[m] = s[m] + h * k3[m]
+        derivative(y, p, load, k4)
+        for m in range(STATE_SIZE):
+            s[m] = s[m] + h6 * (k1[m] + 2.0 * (k2[m] + k3[m]) + k4[m])
+        n = 1.0 / math.sqrt(s[12] * s[12] + s[13] * s[13] + s[14] * s[14] + s[15] * s[15])
+        for m in range(12, 16):
+            s[m] = s[m] * n
+
+
+@njit
+def advance_period(
+    s: Array,
+    delivered: Array,
+    p: Array,
+    load_per_fraction_T: Array,
+    pulses: Array,
+    n_pulses: int,
+    fault: Array,
+    t_k: float,
+    period_s: float,
+    step_s: float,
+    substeps: int,
+) -> None:
+    """Integrate one control period ``[t_k, t_k + period_s)`` in ``substeps`` RK4 steps of ``step_s``; updates ``s``.
+
+    Over each step the thrust is held at the exact mean of the pulses over that step: the
+    delivered open time per thruster (:func:`msr_dynamics_node.pulses.pulse_integrals` of the first
+    ``n_pulses`` rows of the pulse table ``pulses``, with ``fault`` applied by eq. (30)) times
+    ``load_per_fraction_T`` (8, 6) (body acceleration N/kg and torque N m per unit open fraction),
+    over ``step_s``. Writes the period's mean delivered open fractions into ``delivered`` (8,).
+    """
+    loads = np.zeros((substeps, load_per_fraction_T.shape[1]))
+    faulty = int(fault[FAULT_INDEX]) >= 0 and not (fault[FAULT_END] <= t_k or fault[FAULT_ONSET] >= t_k + period_s)
+    if n_pulses == 0 and not faulty:  # no thrust at all this period (most of a coast): no pulse integrals
+        delivered[:] = 0.0
+        rk4_steps(s, step_s, p, loads)
+        return
+    boundaries = np.empty(substeps + 1)
+    for j in range(substeps + 1):
+        boundaries[j] = t_k + j * step_s
+    integ = pulse_integrals(boundaries, pulses, n_pulses, fault)  # (substeps, 8) open time, s
+    n_thr, n_load = load_per_fraction_T.shape
+    for i in range(n_thr):
+        acc = 0.0
+        for j in range(substeps):
+            acc += integ[j, i]
+        delivered[i] = acc / period_s
+    for j in range(substeps):
+        for c in range(n_load):
+            acc = 0.0
+            for i in range(n_thr):
+                acc += integ[j, i] * load_per_fraction_T[i, c]
+            loads[j, c] = acc / step_s
+    rk4_steps(s, step_s, p, loads)
+
+
+@njit
+def lvlh_truth(s: Array) -> Array:
+    """The world state ``s`` (19,) in the frames of :class:`msr_common.samples.Truth`, one vector (23,).
+
+    Entries: position (0:3, m) and velocity (3:6, m/s) relative to the target in its LVLH frame
+    (eq. 29; the velocity seen in the rotating frame, as :func:`frames.offset_to_lvlh`), ``q_lvlh_body``
+    (6:10, ``w >= 0``), the body rate relative to inertial (10:13, rad/s), ``q_inertial_lvlh`` (13:17)
+    and the target's inertial position (17:20, m) and velocity (20:23, m/s).
+    """
+    rx, ry, rz, vx, vy, vz = s[0], s[1], s[2], s[3], s[4], s[5]
+    dx, dy, dz, ex, ey, ez = s[6], s[7], s[8], s[9], s[10], s[11]
+    rn = math.sqrt(rx * rx + ry * ry + rz * rz)
+    hx, hy, hz = ry * vz - rz * vy, rz * vx - rx * vz, rx * vy - ry * vx
+    hn = math.sqrt(hx * hx + hy * hy + hz * hz)
+    Zx, Zy, Zz = -rx / rn, -ry / rn, -rz / rn
+    Yx, Yy, Yz = -hx / hn, -hy / hn, -hz / hn
+    Xx, Xy, Xz = Yy * Zz - Yz * Zy, Yz * Zx - Yx * Zz, Yx * Zy - Yy * Zx
+    w_orb = hn / (rn * rn)  # LVLH rate about -y
+    out = np.empty(TRUTH_SIZE)
+    px, py, pz = Xx * dx + Xy * dy + Xz * dz, Yx * dx + Yy * dy + Yz * dz, Zx * dx + Zy * dy + Zz * dz
+    out[0], out[1], out[2] = px, py, pz
+    # v_rel = R_L_I dv - (0, -w, 0) × r_rel = R_L_I dv + (w z, 0, -w x)
+    out[3] = Xx * ex + Xy * ey + Xz * ez + w_orb * pz
+    out[4] = Yx * ex + Yy * ey + Yz * ez
+    out[5] = Zx * ex + Zy * ey + Zz * ez - w_orb * px
+    R_I_L = np.empty((3, 3))  # columns: the LVLH axes in inertial coordinates
+    R_I_L[0, 0], R_I_L[1, 0], R_I_L[2, 0] = Xx, Xy, Xz
+    R_I_L[0, 1], R_I_L[1, 1], R_I_L[2, 1] = Yx, Yy, Yz
+    R_I_L[0, 2], R_I_L[1, 2], R_I_L[2, 2] = Zx, Zy, Zz
+    q_i_l = rotations.from_dcm(R_I_L)
+    q_l_b = rotations.multiply(rotations.conjugate(q_i_l), s[12:16])
+    n = math.sqrt(q_l_b[0] * q_l_b[0] + q_l_b[1] * q_l_b[1] + q_l_b[2] * q_l_b[2] + q_l_b[3] * q_l_b[3])
+    out[6:10] = q_l_b / n
+    if out[9] < 0:
+        out[6:10] = -out[6:10]
+    out[13:17] = q_i_l
+    out[10:13] = s[16:19]
+    out[17:23] = s[0:6]
+    return out
 
 
 def initial_state(orbit: Orbit, gm_m3ps2: float, radius_m: float, initial: InitialState) -> Array:
@@ -221,7 +397,7 @@ class World:
     Parameters
     ----------
     state : (19,) stacked state at t = 0 (see the module docstring and :func:`initial_state`).
-    derivative : the state derivative of :func:`make_derivative`.
+    parameters : the constants of :func:`derivative` (:func:`derivative_parameters`).
     geometry : the chaser's thrusters.
     mass_kg : chaser mass, kg.
     period_s : control period Ts, s.
@@ -239,7 +415,7 @@ class World:
     def __init__(
         self,
         state: Array,
-        derivative: Callable[..., tuple[float, ...]],
+        parameters: Array,
         geometry: ThrusterGeometry,
         mass_kg: float,
         period_s: float,
@@ -255,21 +431,23 @@ class World:
         load[:3] /= mass_kg
         self._load_per_fraction_T = np.ascontiguousarray(load.T)  # (8, 6): accel N/kg, torque N m
         self.fault = fault
-        self._deriv = derivative
+        self._fault = fault_parameters(fault)
+        self._params = np.ascontiguousarray(parameters, dtype=float)
         self._step_index = 0
-        self._pending: list[tuple[float, Array, Array, Array]] = []  # (end_s, start, on, rise)
+        # pulses in flight: a pulse table (msr_dynamics_node.pulses) and each row's end time, first _n_pulses rows
+        self._pulses = np.zeros((4, 8, N_THRUSTERS))
+        self._pulse_end = np.zeros(8)
+        self._n_pulses = 0
         self._applied_for: int | None = None
         self._delivered = np.zeros(N_THRUSTERS)
-        self._sub = np.arange(self.substeps + 1) * self.step_s
-        self._state = tuple(float(c) for c in state)
+        self._state = np.array(state, dtype=float)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, *, gravity_gradient: bool = True) -> World:
         """The world of ``scenario``; ``gravity_gradient`` says whether that torque acts on the chaser."""
         s = scenario
-        environment = MarsEnvironment.of(s.mars, s.perturbations)
-        derivative = make_derivative(
-            environment,
+        parameters = derivative_parameters(
+            MarsEnvironment.of(s.mars, s.perturbations),
             BallisticCoefficients.of(s.target),
             BallisticCoefficients.of(s.chaser),
             s.chaser.inertia_kgm2,
@@ -277,7 +455,7 @@ class World:
         )
         return cls(
             initial_state(s.orbit, s.mars.gm_m3ps2, s.mars.equatorial_radius_m, s.chaser.initial),
-            derivative,
+            parameters,
             ThrusterGeometry.of(s.thrusters),
             s.chaser.mass_kg,
             s.time.control_period_s,
@@ -304,7 +482,7 @@ class World:
     # ------------------------------------------------------------------ outputs
     def inertial_state(self) -> InertialState:
         """Both bodies' inertial states at ``t_k``."""
-        s = np.array(self._state)
+        s = self._state
         return InertialState(
             t_s=self.t_s,
             target_position_m=s[0:3].copy(),
@@ -316,39 +494,12 @@ class World:
         )
 
     def truth(self) -> Truth:
-        """World state at ``t_k`` in the frames of :class:`msr_common.samples.Truth`.
+        """World state at ``t_k`` in the frames of :class:`msr_common.samples.Truth` (:func:`lvlh_truth`).
 
-        Same formulas as :func:`frames.offset_to_lvlh`, written in plain float math for speed.
+        Its arrays are views of one new vector per call.
         """
-        (rx, ry, rz, vx, vy, vz, dx, dy, dz, ex, ey, ez, qx, qy, qz, qw, wx, wy, wz) = self._state
-        rn = math.sqrt(rx * rx + ry * ry + rz * rz)
-        hx, hy, hz = ry * vz - rz * vy, rz * vx - rx * vz, rx * vy - ry * vx
-        hn = math.sqrt(hx * hx + hy * hy + hz * hz)
-        Z = (-rx / rn, -ry / rn, -rz / rn)
-        Y = (-hx / hn, -hy / hn, -hz / hn)
-        X = (Y[1] * Z[2] - Y[2] * Z[1], Y[2] * Z[0] - Y[0] * Z[2], Y[0] * Z[1] - Y[1] * Z[0])
-        w_orb = hn / (rn * rn)  # LVLH rate about -y
-        R_L_I = np.array((X, Y, Z))
-        r_rel = R_L_I @ np.array((dx, dy, dz))
-        v_rel = R_L_I @ np.array((ex, ey, ez))
-        # v_rel -= (0, -w, 0) × r_rel = (-w z, 0, w x)
-        v_rel[0] += w_orb * r_rel[2]
-        v_rel[2] -= w_orb * r_rel[0]
-        q_i_l = rotations.from_dcm(R_L_I.T)
-        q_l_b = rotations.multiply(rotations.conjugate(q_i_l), np.array((qx, qy, qz, qw)))
-        q_l_b /= math.sqrt(float(q_l_b @ q_l_b))
-        if q_l_b[3] < 0:
-            q_l_b = -q_l_b
-        return Truth(
-            t_s=self.t_s,
-            position_lvlh_m=r_rel,
-            velocity_lvlh_mps=v_rel,
-            q_lvlh_body=q_l_b,
-            rate_body_radps=np.array((wx, wy, wz)),
-            q_inertial_lvlh=q_i_l,
-            target_position_inertial_m=np.array((rx, ry, rz)),
-            target_velocity_inertial_mps=np.array((vx, vy, vz)),
-        )
+        v = lvlh_truth(self._state)
+        return Truth(self._step_index * self.period_s, v[0:3], v[3:6], v[6:10], v[10:13], v[13:17], v[17:20], v[20:23])
 
     def fault_truth(self) -> FaultSample | None:
         """The scenario's fault at ``t_k`` (None for a fault-free scenario)."""
@@ -375,52 +526,49 @@ class World:
         RuntimeError
             If a command was already applied for this period.
         """
-        t_k = self.t_s
+        k = self._step_index
+        t_k = k * self.period_s
         if abs(float(command.t_s) - t_k) > 1e-6:
-            raise ValueError(f"command stamped t={command.t_s} s applied at t_k={t_k} s (step {self._step_index})")
-        if self._applied_for == self._step_index:
-            raise RuntimeError(f"a command was already applied for step {self._step_index} (t={t_k} s)")
-        start, on, rise = command_pulses(command)
-        start = np.full(N_THRUSTERS, t_k + float(command.delay_s))  # stamp exactly on t_k
-        end = float((start + on + rise).max())
-        self._pending = [p for p in self._pending if p[0] > t_k]
-        if end > t_k and np.any(on > 0):
-            self._pending.append((end, start, on, rise))
-        self._applied_for = self._step_index
+            raise ValueError(f"command stamped t={command.t_s} s applied at t_k={t_k} s (step {k})")
+        if self._applied_for == k:
+            raise RuntimeError(f"a command was already applied for step {k} (t={t_k} s)")
+        on, rise, delay = command_arrays(command)
+        if self._n_pulses == self._pulse_end.size:
+            self._grow_pulses()
+        # the pulses start at t_k + delay exactly, not at the command's own stamp
+        self._n_pulses = book_command(self._pulses, self._pulse_end, self._n_pulses, t_k, delay, on, rise)
+        self._applied_for = k
+
+    def _grow_pulses(self) -> None:
+        n = self._n_pulses
+        table = np.zeros((4, 2 * n, N_THRUSTERS))
+        table[:, :n] = self._pulses[:, :n]
+        end = np.zeros(2 * n)
+        end[:n] = self._pulse_end[:n]
+        self._pulses, self._pulse_end = table, end
 
     def advance(self) -> None:
-        """Integrate one control period, ``t_k -> t_{k+1}`` (``substeps`` RK4 steps).
+        """Integrate one control period, ``t_k -> t_{k+1}`` (``substeps`` RK4 steps, :func:`advance_period`).
 
         Raises
         ------
         RuntimeError
             If no command was applied for the current period.
         """
-        if self._applied_for != self._step_index:
-            raise RuntimeError(
-                f"advance() at step {self._step_index} (t={self.t_s} s) without a command: call apply() first"
-            )
-        t_k = self.t_s
-        h = self.step_s
-        deriv = self._deriv
-        s = self._state
-        fault = self.fault
-        if fault is not None and (fault.end_s <= t_k or fault.onset_s >= t_k + self.period_s):
-            fault = None
-        if self._pending or fault is not None:
-            if self._pending:
-                train = PulseTrain(*(np.array([p[j] for p in self._pending]) for j in (1, 2, 3)))
-            else:
-                train = PulseTrain.from_commands([])
-            integ = train.integrals_on_grid(t_k + self._sub, fault)  # (S, 8) open time, s
-            self._delivered = integ.sum(axis=0) / self.period_s
-            loads = (integ @ self._load_per_fraction_T / h).tolist()  # (S, 6)
-            for load in loads:
-                s = rk4_step(deriv, s, h, load)
-        else:
-            self._delivered = np.zeros(N_THRUSTERS)
-            load = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-            for _ in range(self.substeps):
-                s = rk4_step(deriv, s, h, load)
-        self._state = s
-        self._step_index += 1
+        k = self._step_index
+        if self._applied_for != k:
+            raise RuntimeError(f"advance() at step {k} (t={self.t_s} s) without a command: call apply() first")
+        advance_period(
+            self._state,
+            self._delivered,
+            self._params,
+            self._load_per_fraction_T,
+            self._pulses,
+            self._n_pulses,
+            self._fault,
+            k * self.period_s,
+            self.period_s,
+            self.step_s,
+            self.substeps,
+        )
+        self._step_index = k + 1

@@ -12,8 +12,6 @@ statistic, scores and estimates, and which test declared (``detected_by``).
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 from msr_common.samples import DETECTED_BY_SEQUENTIAL, DETECTED_BY_THRESHOLD, CommandSample, FdiSample, NavSample
 from msr_fdi_node.fdi import Fdi
 from msr_fdi_node.glr import GlrScheme
@@ -59,17 +57,22 @@ class PaperAndGlr:
         second = self.glr.step(nav, command)
         if second.detected and not self.detected_by:
             self.detected_by = DETECTED_BY_SEQUENTIAL
-        return replace(
-            second,
-            residual=first.residual,
-            residual_norm=first.residual_norm,
-            threshold=first.threshold,
-            sigma=first.sigma,
-            correlations=first.correlations,
-            armed=first.armed or second.armed,
-            detected=first.detected or second.detected,
-            detection_time_s=min(first.detection_time_s, second.detection_time_s)
-            if first.detected and second.detected
-            else (first.detection_time_s if first.detected else second.detection_time_s),
-            detected_by=self.detected_by,
+        detection_time_s = second.detection_time_s
+        if first.detected:
+            detection_time_s = (
+                min(first.detection_time_s, detection_time_s) if second.detected else first.detection_time_s
+            )
+        return FdiSample.fast(
+            **{
+                **vars(second),
+                "residual": first.residual,
+                "residual_norm": first.residual_norm,
+                "threshold": first.threshold,
+                "sigma": first.sigma,
+                "correlations": first.correlations,
+                "armed": first.armed or second.armed,
+                "detected": first.detected or second.detected,
+                "detection_time_s": detection_time_s,
+                "detected_by": self.detected_by,
+            }
         )

@@ -8,14 +8,39 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from msr_common.jit import njit
+
 Array = NDArray[np.float64]
+
+
+T_START = 0
+"""Index in a decision state array: the time of the generator's (re-)initialisation, s (NaN: not started)."""
+DETECTION_TIME = 1
+"""Index in a decision state array: the time of the declaration, s (NaN: none)."""
+
+
+@njit
+def is_armed(t_s: float, t_start_s: float, arming_s: float) -> bool:
+    """The test is active at ``t_s``: finite, at least ``arming_s`` after ``t_start_s`` (s)."""
+    return np.isfinite(t_s) and t_s - t_start_s >= arming_s - 1e-9
+
+
+@njit
+def decide(state: Array, t_s: float, norm: float, threshold: float, arming_s: float) -> bool:
+    """Decision (32) on ‖r(k)‖₂ = ``norm`` (m) at ``t_s``, latched in ``state`` (2,); True only at the declaration."""
+    if not np.isnan(state[DETECTION_TIME]) or not is_armed(t_s, state[T_START], arming_s) or not norm >= threshold:
+        return False
+    state[DETECTION_TIME] = t_s
+    return True
 
 
 class Decision:
     """Decision (32), ‖r(k)‖₂ ≥ J_T, tested only once armed and latched at the first declaration.
 
     The test is armed ``arming_s`` after :meth:`start` (the generator's initialisation), so the
-    observer's start-up transient (initial velocity error) cannot declare a fault.
+    observer's start-up transient (initial velocity error) cannot declare a fault. Its state is
+    the array ``state`` (:data:`T_START`, :data:`DETECTION_TIME`), which the compiled step of
+    :class:`~msr_fdi_node.fdi.Fdi` advances with :func:`decide`.
 
     Parameters
     ----------
@@ -30,29 +55,39 @@ class Decision:
         if not (math.isfinite(self.threshold) and self.threshold > 0):
             raise ValueError(f"Decision: threshold_m must be finite and > 0, got {self.threshold}")
         self.arming_s = float(arming_s)
+        self.state = np.full(2, math.nan)
         self.reset()
+
+    @property
+    def t_start(self) -> float:
+        """Time of the last :meth:`start`, s; NaN before."""
+        return float(self.state[T_START])
+
+    @property
+    def detected(self) -> bool:
+        """A fault has been declared (latched)."""
+        return not math.isnan(self.state[DETECTION_TIME])
+
+    @property
+    def detection_time_s(self) -> float:
+        """Time of the declaration, s; NaN if none."""
+        return float(self.state[DETECTION_TIME])
 
     def reset(self) -> None:
         """Not started, nothing declared."""
-        self.t_start = math.nan
-        self.detected = False
-        self.detection_time_s = math.nan
+        self.state[:] = math.nan
 
     def start(self, t_s: float) -> None:
         """(Re-)start the arming delay at ``t_s`` (the generator was (re-)initialised); a declaration stays."""
-        self.t_start = t_s
+        self.state[T_START] = t_s
 
     def armed(self, t_s: float) -> bool:
         """The test is active at ``t_s`` (finite, at least ``arming_s`` after the start)."""
-        return math.isfinite(t_s) and t_s - self.t_start >= self.arming_s - 1e-9
+        return is_armed(float(t_s), self.state[T_START], self.arming_s)
 
     def update(self, t_s: float, norm: float) -> bool:
         """Test ‖r(k)‖₂ = ``norm`` (m) at ``t_s``; True only at the sample that declares."""
-        if self.detected or not self.armed(t_s) or not norm >= self.threshold:
-            return False
-        self.detected = True
-        self.detection_time_s = t_s
-        return True
+        return decide(self.state, float(t_s), float(norm), self.threshold, self.arming_s)
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,14 @@ velocity and the Padé states at their steady value (τ0/2)u, and the decision t
 only after ``arming_s`` (default: six time constants of the slowest observer eigenvalue),
 so the initial velocity error transient cannot declare a fault.
 
+Compiled step
+-------------
+Everything up to the decision — the gate's checks, the rotation, the generator, the gaps, the
+window and the decision (32) — is one compiled kernel, :func:`fdi_step`, on the arrays the parts
+hold (each part's own kernels, called from it); after the declaration the rule's kernel names
+σ(k). The Python left per sample reads the records (:meth:`SampleGate.read`), latches the
+isolation and builds the :class:`~msr_common.samples.FdiSample`.
+
 Isolation windows
 -----------------
 The sliding sums of (33) run from the first sample (running window), so that when the
@@ -56,16 +64,29 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from msr_common.jit import njit
 from msr_common.samples import DETECTED_BY_THRESHOLD, CommandSample, FdiSample, NavSample
 from msr_common.scenario import FdiSettings, Scenario
-from msr_fdi_node.decision import Decision
+from msr_fdi_node.decision import DETECTION_TIME, T_START, Decision, decide, is_armed
 from msr_fdi_node.design import Design, cached_design, design_inputs
-from msr_fdi_node.gate import Admitted, SampleGate
-from msr_fdi_node.isolation import ConfirmationWindow, CorrelationRule, DirectionRule, IsolationRule, SlidingWindow
-from msr_fdi_node.residual_generator import ResidualGenerator
+from msr_fdi_node.gate import Rejected, SampleGate, sample_validity
+from msr_fdi_node.isolation import (
+    ConfirmationWindow,
+    CorrelationRule,
+    DirectionRule,
+    IsolationRule,
+    SlidingWindow,
+    window_clear,
+    window_push,
+)
+from msr_fdi_node.residual_generator import ResidualGenerator, residual_predict, residual_step
 from msr_fdi_node.validity import Validity
 
 Array = NDArray[np.float64]
+Ints = NDArray[np.int64]
+
+_VALID = int(Validity.VALID)
+_MISSING_PREVIOUS = int(Validity.MISSING_PREVIOUS)
 
 
 def isolation_rule(settings: FdiSettings, design: Design) -> IsolationRule:
@@ -76,6 +97,119 @@ def isolation_rule(settings: FdiSettings, design: Design) -> IsolationRule:
     if settings.isolation == "direction":
         return DirectionRule.from_design(design, settings.min_rate)
     return CorrelationRule(settings.combination, settings.single_residual, settings.min_rate)
+
+
+@njit
+def _initialise(
+    t_s: float,
+    u: Array,
+    y: Array,
+    init_left: Array,
+    init_B: Array,
+    half_tau0: float,
+    n_pade: int,
+    z: Array,
+    ring: Array,
+    sums: Array,
+    hist: Array,
+    ints: Ints,
+    decision: Array,
+) -> None:
+    """Generator at y, zero velocity and the Padé states at (τ0/2) u (Tustin state); empty window; re-arm."""
+    x0 = np.zeros(init_left.shape[0])
+    x0[0:3] = y
+    if n_pade:
+        x0[6:9] = half_tau0 * u
+    w = np.empty(u.shape[0] + y.shape[0])
+    w[: u.shape[0]] = u
+    w[u.shape[0] :] = y
+    z[:] = np.dot(init_left, x0) - np.dot(init_B, w)  # z = (I - Ts/2 A) x - Ts/2 B w
+    window_clear(ring, sums, hist, ints)
+    decision[T_START] = t_s
+
+
+@njit
+def fdi_step(
+    t_s: float,
+    nav_t_s: float,
+    lidar_m: Array,
+    q_chaser: Array,
+    q_target: Array,
+    command: int,
+    open_rates: Array,
+    command_t_s: float,
+    gate_last: Array,
+    ts_s: float,
+    thruster_matrix: Array,
+    body_to_lvlh: Array,
+    u_last: Array,
+    init_left: Array,
+    init_B: Array,
+    half_tau0: float,
+    n_pade: int,
+    Phi: Array,
+    Gamma: Array,
+    C_r: Array,
+    D_r: Array,
+    D_u: Array,
+    neg_D_y_inv: Array,
+    z: Array,
+    r: Array,
+    ring: Array,
+    sums: Array,
+    hist: Array,
+    ints: Ints,
+    decision: Array,
+    max_gap_samples: int,
+    window_from_detection: bool,
+    recompute_every: int,
+    threshold: float,
+    arming_s: float,
+) -> tuple[int, float, bool, bool, float]:
+    """One NAV sample through the gate, the generator (14), the window and the decision (32) (module doc).
+
+    The first eight arguments are :meth:`SampleGate.read`'s. Then what :class:`Fdi` builds once
+    (``Fdi.parts``): the parts' arrays, advanced in place — ``gate_last`` (1,) the gate's last admitted
+    time, ``body_to_lvlh`` (3, 3) receives R(Q_tgt, Q_chs), ``u_last`` (3,) the last LVLH force, N,
+    Φ … ``neg_D_y_inv`` and ``z``, ``r`` (3,) the generator's (:mod:`~msr_fdi_node.residual_generator`),
+    ``ring`` … ``ints`` the window's (:class:`~msr_fdi_node.isolation.SlidingWindow`), ``decision`` (2,)
+    the decision's — and the design's constants; last the settings a caller may change between samples.
+
+    Returns
+    -------
+    (validity code, ‖r(k)‖₂ (NaN if rejected), armed, detected, detection time (NaN if none))
+    """
+    code = sample_validity(
+        t_s, nav_t_s, lidar_m, q_chaser, q_target, command, open_rates, command_t_s, gate_last[0], ts_s, body_to_lvlh
+    )
+    if code != _VALID:
+        armed = is_armed(t_s, decision[T_START], arming_s)
+        return code, math.nan, armed, not np.isnan(decision[DETECTION_TIME]), decision[DETECTION_TIME]
+    t_prev = gate_last[0]
+    gate_last[0] = t_s
+    u = np.dot(body_to_lvlh, np.dot(thruster_matrix, open_rates))  # LVLH force, N
+    y = -lidar_m  # y = -y_m (eq. 31)
+    if np.isnan(t_prev):
+        _initialise(t_s, u, y, init_left, init_B, half_tau0, n_pade, z, ring, sums, hist, ints, decision)
+    else:
+        dt = t_s - t_prev
+        missing = int(np.rint(dt / ts_s)) - 1 if dt > 1.5 * ts_s else 0
+        if missing > 0:
+            code = _MISSING_PREVIOUS
+            if missing > max_gap_samples:
+                _initialise(t_s, u, y, init_left, init_B, half_tau0, n_pade, z, ring, sums, hist, ints, decision)
+            else:
+                for _ in range(missing):
+                    residual_predict(Phi, Gamma, C_r, D_r, D_u, neg_D_y_inv, z, u_last, r)
+    residual_step(Phi, Gamma, C_r, D_r, z, u, y, r)
+    norm = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+    window_push(ring, sums, hist, ints, r, open_rates, recompute_every)
+    u_last[:] = u
+    if decide(decision, t_s, norm, threshold, arming_s) and window_from_detection:
+        window_clear(ring, sums, hist, ints)
+        window_push(ring, sums, hist, ints, r, open_rates, recompute_every)
+    detected = not np.isnan(decision[DETECTION_TIME])
+    return code, norm, is_armed(t_s, decision[T_START], arming_s), detected, decision[DETECTION_TIME]
 
 
 class Fdi:
@@ -132,10 +266,37 @@ class Fdi:
         self._init_left = np.eye(Ac.shape[0]) - 0.5 * self.ts * Ac  # z = (I - Ts/2 A) x - Ts/2 B w (Tustin state)
         self._init_B = 0.5 * self.ts * Br
         self._n_pade = design.A_model.shape[0] - 6
-        self._u = np.zeros(3)
-        self._y = np.zeros(3)
-        self._thr_tmp = np.zeros(3)
+        self._half_tau0 = 0.5 * design.report.tau0_s
+        self._R = np.zeros((3, 3))
         self._nan3 = np.full(3, np.nan)
+        self.u_last = np.zeros(3)
+        gen, win = self.generator, self.window
+        self.parts = (
+            self.gate.state,
+            self.ts,
+            self.M_bar,
+            self._R,
+            self.u_last,
+            self._init_left,
+            self._init_B,
+            self._half_tau0,
+            self._n_pade,
+            gen.Phi,
+            gen.Gamma,
+            gen.C_r,
+            gen.D_r,
+            gen.D_u,
+            gen.neg_D_y_inv,
+            gen.z,
+            gen.r,
+            win.ring,
+            win.sums,
+            win.hist,
+            win.ints,
+            self.decision.state,
+        )
+        """The arguments of :func:`fdi_step` after the sample's: the parts' arrays (advanced in place, never
+        replaced) and the design's constants, gathered once."""
         self.reset()
 
     @property
@@ -155,7 +316,7 @@ class Fdi:
         self.window.clear()
         self.decision.reset()
         self.confirmation.reset()
-        self.u_last = np.zeros(3)
+        self.u_last[:] = 0.0
         self.isolated = 0
         self.isolation_time_s = math.nan
         self.sigma: tuple[int, int, int] = (0, 0, 0)
@@ -163,72 +324,52 @@ class Fdi:
         self.correlations = np.zeros(self.n_thr)
 
     # ---------------------------------------------------------------- step
-    def _status(self, t: float, residual: Array, norm: float, code: Validity, armed: bool) -> FdiSample:
+    def _status(
+        self, t: float, residual: Array, norm: float, code: int, armed: bool, detected: bool, detection_time_s: float
+    ) -> FdiSample:
         """The status of this sample: its residual and validity, and the latched decision and isolation."""
-        return FdiSample(
+        return FdiSample.fast(
             t_s=t,
             residual=residual.copy(),
             residual_norm=norm,
             threshold=self.decision.threshold,
-            detected=self.decision.detected,
+            detected=detected,
             sigma=self.sigma,
             isolated_thruster=self.isolated,
             confirmed=self.isolated != 0,
             correlations=self.correlations.copy(),
-            validity=int(code),
+            validity=code,
             candidate=self.candidate,
             armed=armed,
-            detection_time_s=self.decision.detection_time_s,
+            detection_time_s=detection_time_s,
             isolation_time_s=self.isolation_time_s,
-            detected_by=DETECTED_BY_THRESHOLD if self.decision.detected else 0,
+            detected_by=DETECTED_BY_THRESHOLD if detected else 0,
         )
-
-    def _initialise(self, t: float, u: Array, y: Array) -> None:
-        n = self._init_left.shape[0]
-        x0 = np.zeros(n)
-        x0[0:3] = y
-        if self._n_pade:
-            x0[6:9] = 0.5 * self.design.report.tau0_s * u
-        w = np.concatenate([u, y])
-        self.generator.reset(self._init_left @ x0 - self._init_B @ w)
-        self.window.clear()
-        self.decision.start(t)
 
     def step(self, nav: NavSample, command: CommandSample | None) -> FdiSample:
         """Process one NAV sample and the command matched to its measurement time (see module doc)."""
-        sample = self.gate.admit(nav, command)
-        if not isinstance(sample, Admitted):
-            return self._status(sample.t_s, self._nan3, math.nan, sample.validity, self.decision.armed(sample.t_s))
-        t, u_thr, R = sample.t_s, sample.open_rates, sample.body_to_lvlh
-        u = self._u
-        np.dot(self.M_bar, u_thr, out=self._thr_tmp)
-        np.dot(R, self._thr_tmp, out=u)
-        y = self._y
-        np.negative(sample.lidar_position_m, out=y)  # y = -y_m (eq. 31)
-
-        code = Validity.VALID
-        t_prev = sample.previous_t_s
-        if math.isnan(t_prev):
-            self._initialise(t, u, y)
-        else:
-            missing = round((t - t_prev) / self.ts) - 1 if t - t_prev > 1.5 * self.ts else 0
-            if missing > 0:
-                code = Validity.MISSING_PREVIOUS
-                if missing > self.max_gap_samples:
-                    self._initialise(t, u, y)
-                else:
-                    for _ in range(missing):
-                        self.generator.predict(self.u_last)
-        r = self.generator.step(u, y)
-        norm = math.sqrt(float(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]))
-        self.window.push(r, u_thr)
-        self.u_last[:] = u
-        if self.decision.update(t, norm) and self.window_from_detection:
-            self.window.clear()
-            self.window.push(r, u_thr)
-        if self.decision.detected:
-            self._isolate(t, R)
-        return self._status(t, r, norm, code, self.decision.armed(t))
+        read = self.gate.read(nav, command)
+        d = self.decision
+        if type(read) is Rejected:
+            armed = d.armed(read.t_s)
+            return self._status(
+                read.t_s, self._nan3, math.nan, int(read.validity), armed, d.detected, d.detection_time_s
+            )
+        code, norm, armed, detected, detection_time_s = fdi_step(
+            *read,
+            *self.parts,
+            self.max_gap_samples,
+            self.window_from_detection,
+            self.window.recompute_every,
+            d.threshold,
+            d.arming_s,
+        )
+        t = read[0]
+        if code != _VALID and code != _MISSING_PREVIOUS:
+            return self._status(t, self._nan3, norm, code, armed, detected, detection_time_s)
+        if detected:
+            self._isolate(t, self._R)
+        return self._status(t, self.generator.r, norm, code, armed, detected, detection_time_s)
 
     def _isolate(self, t: float, R: Array) -> None:
         found = self.rule.isolate(self.window, R)

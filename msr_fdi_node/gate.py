@@ -12,6 +12,10 @@ Two halves of one rule, both keyed on the integer-nanosecond stamps the messages
 
 They are separate objects because their state belongs to different owners: the matcher's to the stream
 of messages, the gate's (the last admitted time) to the scheme, which forgets it on ``reset``.
+
+The checks themselves are one compiled kernel, :func:`sample_validity`, which a scheme's own compiled step
+may call directly (the paper's :class:`~msr_fdi_node.fdi.Fdi` does); :meth:`SampleGate.read` is the Python
+half that turns the records' fields into the float64 arrays it takes.
 """
 
 from __future__ import annotations
@@ -24,9 +28,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from msr_common import rotations
+from msr_common.jit import njit
+from msr_common.rotations import relative_dcm
 from msr_common.samples import CommandSample, NavSample
-from msr_common.wire import to_ns
+from msr_common.wire import NS, to_ns
 from msr_fdi_node.validity import Validity
 
 Array = NDArray[np.float64]
@@ -111,8 +116,99 @@ class Rejected:
     validity: Validity
 
 
-def _finite(a: Array) -> bool:
-    return bool(np.all(np.isfinite(a)))
+NO_COMMAND_GIVEN = 0
+"""``command`` argument of :func:`sample_validity`: there is none."""
+COMMAND_UNREADABLE = 1
+"""The command's open rates or stamp cannot be read as numbers, or have the wrong length."""
+COMMAND_READ = 2
+"""The command's open rates and stamp were read (their values are checked by the kernel)."""
+
+_VALID = int(Validity.VALID)
+_NONFINITE = int(Validity.REJECTED_NONFINITE)
+_OUT_OF_ORDER = int(Validity.REJECTED_OUT_OF_ORDER)
+_DUPLICATE = int(Validity.REJECTED_DUPLICATE)
+_NO_COMMAND = int(Validity.NO_COMMAND)
+_NS = float(NS)
+_FLOAT = np.dtype(np.float64)
+
+Read = tuple[float, float, Array, Array, Array, int, Array, float]
+"""What :meth:`SampleGate.read` gives: t_m, nav.t_s, y_m (3,), Q_chs (4,), Q_tgt (4,), command state,
+open rates (n_thr,) and command stamp, s (the arguments of :func:`sample_validity` before the gate's own)."""
+
+
+@njit
+def all_finite(a: Array) -> bool:
+    """Every value of ``a`` (any shape) is finite (np.all(np.isfinite(a)) without the temporary)."""
+    for v in a.flat:
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+@njit
+def sample_validity(
+    t_s: float,
+    nav_t_s: float,
+    lidar_m: Array,
+    q_chaser: Array,
+    q_target: Array,
+    command: int,
+    open_rates: Array,
+    command_t_s: float,
+    last_t_s: float,
+    ts_s: float,
+    body_to_lvlh: Array,
+) -> int:
+    """The :class:`~msr_fdi_node.validity.Validity` code of a read sample (the checks of :class:`SampleGate`).
+
+    Parameters
+    ----------
+    t_s, nav_t_s : float
+        Measurement and publication times of the NAV sample, s.
+    lidar_m : (3,) ndarray
+        y_m, m.
+    q_chaser, q_target : (4,) ndarray
+        Q_chs and Q_tgt, scalar last.
+    command : int
+        :data:`NO_COMMAND_GIVEN`, :data:`COMMAND_UNREADABLE` or :data:`COMMAND_READ`.
+    open_rates : (n_thr,) ndarray
+        The command's open rates (any values unless ``command`` is :data:`COMMAND_READ`).
+    command_t_s : float
+        The command's stamp, s.
+    last_t_s : float
+        Measurement time of the last admitted sample, s; NaN for none.
+    ts_s : float
+        Control period, s.
+    body_to_lvlh : (3, 3) ndarray
+        Output: R(Q_tgt, Q_chs) of eq. (28), written only when the sample is admitted (code VALID).
+    """
+    if not (np.isfinite(t_s) and np.isfinite(nav_t_s)):
+        return _NONFINITE
+    if not (all_finite(lidar_m) and all_finite(q_chaser) and all_finite(q_target)):
+        return _NONFINITE
+    if not np.isnan(last_t_s):
+        dt = t_s - last_t_s
+        if abs(dt) <= 1e-6 * ts_s:
+            return _DUPLICATE
+        if dt < 0:
+            return _OUT_OF_ORDER
+    if command == NO_COMMAND_GIVEN:
+        return _NO_COMMAND
+    if command != COMMAND_READ or not all_finite(open_rates) or not np.isfinite(command_t_s):
+        return _NONFINITE
+    if np.rint(command_t_s * _NS) != np.rint(t_s * _NS):  # msr_common.wire.to_ns: the stamps differ
+        return _NO_COMMAND
+    R = relative_dcm(q_target, q_chaser)
+    if R is None:
+        return _NONFINITE
+    body_to_lvlh[:, :] = R
+    return _VALID
+
+
+def _vector(value: object, n: int) -> Array | None:
+    """``value`` as a float64 array (itself when it is one), or None unless its shape is (n,); raises as np.asarray."""
+    a = value if type(value) is np.ndarray and value.dtype == _FLOAT else np.asarray(value, dtype=_FLOAT)
+    return a if a.shape == (n,) else None
 
 
 class SampleGate:
@@ -136,60 +232,67 @@ class SampleGate:
     def __init__(self, ts_s: float, n_thr: int) -> None:
         self.ts_s = float(ts_s)
         self.n_thr = int(n_thr)
-        self.last_t_s = math.nan
+        self.state = np.full(1, math.nan)
+        """(1,) the last admitted measurement time, s (an array, so that a compiled step can advance it)."""
+        self._no_rates = np.zeros(self.n_thr)
+
+    @property
+    def last_t_s(self) -> float:
         """Measurement time of the last admitted sample, s; NaN before the first (and after ``reset``)."""
+        return float(self.state[0])
+
+    @last_t_s.setter
+    def last_t_s(self, t_s: float) -> None:
+        self.state[0] = t_s
 
     def reset(self) -> None:
         """Forget the last admitted time."""
-        self.last_t_s = math.nan
+        self.state[0] = math.nan
 
-    def admit(self, nav: NavSample, command: CommandSample | None) -> Admitted | Rejected:
-        """The checked sample, or why it was rejected (see the class doc); never raises."""
+    def read(self, nav: NavSample, command: CommandSample | None) -> Read | Rejected:
+        """The numbers :func:`sample_validity` checks, or why they cannot be read (the first checks); never raises.
+
+        Arrays that already are float64 are passed on as they are, not copied.
+        """
         try:
             t = float(nav.measurement_t_s)
         except (TypeError, ValueError):
             return Rejected(math.nan, Validity.REJECTED_NONFINITE)
-        checked = self._check(t, nav, command)
-        if isinstance(checked, Validity):
-            return Rejected(t, checked)
-        y_m, u_thr, R, matched = checked
-        previous, self.last_t_s = self.last_t_s, t
-        return Admitted(t, y_m, u_thr, R, matched, previous)
-
-    def _check(
-        self, t: float, nav: NavSample, command: CommandSample | None
-    ) -> tuple[Array, Array, Array, CommandSample] | Validity:
         if not nav.valid:
-            return Validity.REJECTED_NAV_INVALID
+            return Rejected(t, Validity.REJECTED_NAV_INVALID)
+        y_m = q_c = q_t = None
         try:
-            y_m = np.asarray(nav.lidar_position_m, dtype=float)
-            q_c = np.asarray(nav.q_chaser, dtype=float)
-            q_t = np.asarray(nav.q_target, dtype=float)
-            shapes_ok = y_m.shape == (3,) and q_c.shape == (4,) and q_t.shape == (4,)
+            y_m = _vector(nav.lidar_position_m, 3)
+            q_c = _vector(nav.q_chaser, 4)
+            q_t = _vector(nav.q_target, 4)
         except (TypeError, ValueError):
-            shapes_ok = False
-        if not shapes_ok or not (math.isfinite(t) and math.isfinite(float(nav.t_s))):
-            return Validity.REJECTED_NONFINITE
-        if not (_finite(y_m) and _finite(q_c) and _finite(q_t)):
-            return Validity.REJECTED_NONFINITE
-        if not math.isnan(self.last_t_s):
-            dt = t - self.last_t_s
-            if abs(dt) <= 1e-6 * self.ts_s:
-                return Validity.REJECTED_DUPLICATE
-            if dt < 0:
-                return Validity.REJECTED_OUT_OF_ORDER
-        if command is None:
-            return Validity.NO_COMMAND
-        try:
-            u_thr = np.asarray(command.open_rates, dtype=float)
-            t_cmd = float(command.t_s)
-        except (TypeError, ValueError):
-            return Validity.REJECTED_NONFINITE
-        if u_thr.shape != (self.n_thr,) or not _finite(u_thr) or not math.isfinite(t_cmd):
-            return Validity.REJECTED_NONFINITE
-        if to_ns(t_cmd) != to_ns(t):
-            return Validity.NO_COMMAND
-        R = rotations.relative_dcm(q_t, q_c)
-        if R is None:
-            return Validity.REJECTED_NONFINITE
-        return y_m, u_thr, R, command
+            pass
+        if y_m is None or q_c is None or q_t is None:
+            return Rejected(t, Validity.REJECTED_NONFINITE)
+        t_nav = float(nav.t_s) if math.isfinite(t) else math.nan  # as the checks read it: not when t is not finite
+        state, u_thr, t_cmd = NO_COMMAND_GIVEN, self._no_rates, 0.0
+        if command is not None:
+            try:
+                rates = _vector(command.open_rates, self.n_thr)
+                t_cmd = float(command.t_s)
+            except (TypeError, ValueError):
+                rates = None
+            if rates is None:
+                state = COMMAND_UNREADABLE
+            else:
+                state, u_thr = COMMAND_READ, rates
+        return t, t_nav, y_m, q_c, q_t, state, u_thr, t_cmd
+
+    def admit(self, nav: NavSample, command: CommandSample | None) -> Admitted | Rejected:
+        """The checked sample, or why it was rejected (see the class doc); never raises."""
+        read = self.read(nav, command)
+        if type(read) is Rejected:
+            return read
+        t, _, y_m, _, _, _, u_thr, _ = read
+        R = np.empty((3, 3))
+        code = sample_validity(*read, self.state[0], self.ts_s, R)
+        if code != _VALID:
+            return Rejected(t, Validity(code))
+        previous = self.last_t_s
+        self.state[0] = t
+        return Admitted(t, y_m, u_thr, R, command, previous)

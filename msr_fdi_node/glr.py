@@ -34,12 +34,12 @@ innovation signature of a unit fault from θ, ``ρ_k = C φ⁻_k`` with ``φ⁻_
 ``φ_k = φ⁻_k - K_k ρ_k`` (the filter's own absorption of the fault), of ``g_e`` and of ``g_d``, give the
 sufficient statistics ``d = Σ ρᵀ V⁻¹ γ``, ``S = Σ ρᵀ V⁻¹ ρ`` and the cross sum ``S_ed``. The
 log-likelihood ratio is maximised over the magnitude on its physical range (c in
-``[min_excess_fraction, 1]``, ψ in ``[0, 1]``; :meth:`GlrScheme._likelihoods`). A fault is declared
+``[min_excess_fraction, 1]``, ψ in ``[0, 1]``; :func:`likelihoods`). A fault is declared
 when ``max_{h,θ} ℓ`` reaches ``threshold`` once armed. The best hypothesis, leading every other by
 ``isolation_margin`` for ``confirmation_samples`` consecutive samples, is isolated: its thruster and
 onset θ̂ (replaced later by any onset of the window that explains the data better), its magnitude
 (refining), and, once settled, its kind (stuck open if ``ĉ ≥ KIND_BOUNDARY`` else stuck at ĉ; stuck
-closed if ``ψ̂ ≥ KIND_BOUNDARY`` else loss of efficiency ψ̂; :meth:`GlrScheme._estimate`).
+closed if ``ψ̂ ≥ KIND_BOUNDARY`` else loss of efficiency ψ̂; :func:`estimate`).
 
 Opposite thrusters (``d_{i+4} = -d_i``) predict the same direction; the two families still differ: an
 excess is a constant force of at least ``min_excess_fraction`` of full thrust, a deficit follows the
@@ -50,32 +50,48 @@ Gaps
 The input model needs every command, and a scheme sees only the command of each admitted sample:
 a gap re-initialises the filter and the tests (and re-arms), keeping a declaration already made.
 
+Compiled cores
+--------------
+Every per-sample computation (the pulse bookings, the Kalman and track recursions, the likelihoods,
+the isolation and its lock, the onset grid, the estimate and the kind rule) is a module-level kernel
+compiled with :func:`msr_common.jit.njit`, the one implementation the FDI node, the fast path and the
+campaign run. The kernels take the scheme's state as a few plain arrays that :class:`GlrScheme` holds
+and names (:data:`STARTED` ... for the counters, :data:`T_START` ... for the times, :data:`NOISE_VAR`
+... for the settings, :func:`model_parts` and :func:`filter_parts` for the packed model and filter);
+the design (CW model, DARE solution, onset grid) is computed once, in the constructor. Sums run in
+index order, so a run gives the same floats in every process; they differ from the numpy/BLAS code
+that preceded the kernels in the last bits only (verdicts, times and kinds unchanged).
+
 Cost
 ----
 One step is a 6-state Kalman update (constant gains once at the DARE solution) and 16 hypotheses ×
-the grid's onsets (32 for the defaults) 6-state track updates, vectorised: about 0.25-0.35 ms per
-sample here; ``msr-bench`` measures it in the node.
+the grid's onsets (32 for the defaults) 6-state track updates, which are most of it: about 13 µs per
+sample in the kernels here, 35 µs for the whole step with the sample gate and the status record
+(a stuck_closed replay on a shared 2-core machine); ``msr-bench`` measures it in the node.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
 from msr_common import cw
+from msr_common.jit import njit
 from msr_common.samples import DETECTED_BY_SEQUENTIAL, CommandSample, FdiSample, NavSample
 from msr_common.scenario import FaultType, GlrSettings
 from msr_common.wire import FAULT_TYPE_CODES, to_ns
-from msr_dynamics_node.pulses import PulseTrain
+from msr_dynamics_node.pulses import command_arrays, pulse_integrals, pulse_table
+from msr_dynamics_node.thrusters import NO_FAULT
 from msr_fdi_node.gate import Admitted, SampleGate
 from msr_fdi_node.schemes import SchemeInputs
 from msr_fdi_node.validity import Validity
 
 Array = NDArray[np.float64]
+Ints = NDArray[np.int64]
+Flags = NDArray[np.bool_]
 
 ONSET_GRID_FACTOR = 5
 """Each level of the onset grid is this many times coarser than the one before (module doc)."""
@@ -84,9 +100,6 @@ STEADY_TOLERANCE = 1e-6
 """Relative distance of the predicted covariance to the DARE solution at which the gains become constants
 (reached about 250 s into a run at the reference noise; the gains then differ from the exact ones by
 less than this, far below what the statistics resolve)."""
-
-LOCKED = -1
-"""Track slot of the isolated onset (the last one), kept out of the ring of onsets."""
 
 KIND_SIGMA = 0.05
 """Standard error of ĉ or ψ̂ at which the kind is stated: the boundary is then 5 of them from 0.5 and 1."""
@@ -100,42 +113,601 @@ KIND_BOUNDARY = 0.75
 """Estimated c (excess) or ψ (deficit) at and above which a fault reads as stuck open / stuck closed:
 half-way between the campaign's 0.5 faults and the full ones (chosen)."""
 
+_STUCK_OPEN = FAULT_TYPE_CODES[FaultType.STUCK_OPEN]
+_STUCK_AT = FAULT_TYPE_CODES[FaultType.STUCK_AT]
+_STUCK_CLOSED = FAULT_TYPE_CODES[FaultType.STUCK_CLOSED]
+_LOSS_OF_EFFICIENCY = FAULT_TYPE_CODES[FaultType.LOSS_OF_EFFICIENCY]
 
-@dataclass(frozen=True)
-class _Gains:
-    """The filter's gains for one predicted covariance, and the track recursion they make.
+# ---------------------------------------------------------------------------------------------- state layout
+# The compiled kernels below take the scheme's state as a few plain arrays (:class:`GlrScheme` holds them);
+# these name their entries.
+
+(
+    STARTED, STEADY, NEXT_K, PREV_NS,
+    DETECTED, ISOLATED, BEST, HELD, ISOLATED_H, KIND, KIND_CANDIDATE, KIND_HELD,
+) = range(12)  # fmt: skip
+"""Entries of the counters (int64): filter started (0/1); gains constant (0/1, at the DARE solution);
+sample index k of the next onset; stamp of the last admitted sample (ns); fault declared (0/1);
+isolated thruster 1..n_thr (0 none); best hypothesis (-1 none yet); samples it has led by the margin;
+isolated hypothesis (-1 none); stated kind code (0 none); kind candidate and the samples it has held."""
+N_COUNTERS = 12
+
+T_START, T_PREV, T_DETECTION, T_ISOLATION = range(4)
+"""Entries of the times (float64, s): filter start, last admitted sample, declaration, isolation (NaN: none)."""
+N_TIMES = 4
+
+NOISE_VAR, STEADY_BOUND, MIN_EXCESS, MARGIN, THRESHOLD, ARMING, CONFIRMATION, TS, VELOCITY_VAR = range(9)
+"""Entries of the settings (float64): LIDAR noise variance a²/3 (m²); :data:`STEADY_TOLERANCE` times the
+largest entry of the DARE solution; ``min_excess_fraction``; ``isolation_margin``; ``threshold`` h;
+``arming_s`` less 1e-9 s; ``confirmation_samples``; Ts (s); prior velocity variance (m²/s²)."""
+N_SETTINGS = 9
+
+TRACK_PHI, TRACK_D, TRACK_S = slice(0, 6), 6, 7
+"""Entries of a track (the last axis of :attr:`GlrScheme.tracks`): the unit-fault state φ (6,), the sums
+d = Σ ρᵀ V⁻¹ γ and S = Σ ρᵀ V⁻¹ ρ."""
+TRACK_SIZE = 8
+
+FILTER_SIZE = 51
+"""Length of the packed filter state of :func:`filter_parts`."""
+
+NO_BOOKING = np.iinfo(np.int64).min
+"""Key of a free row of the bookings (any real key, a period's start stamp in ns, is larger)."""
+
+
+def model_size(n_thr: int) -> int:
+    """Length of the packed model of :func:`model_parts` for ``n_thr`` thrusters."""
+    return 243 + 3 * n_thr
+
+
+@njit
+def model_parts(model: Array, n_thr: int) -> tuple[Array, ...]:
+    """Views of the packed constant model (``model_size(n_thr)``,): the one place its layout is written.
+
+    Returns Φ (6, 6) and Γ (6, 3) of the CW model sampled at Ts; the body-frame acceleration of each
+    fully open thruster (3, n_thr), m/s²; the process noise covariance (6, 6); the DARE solution P∞
+    (6, 6); and the constant gains at P∞ (:func:`gains`): K (6, 3), L (3, 3), I - KE (6, 6),
+    ``to_next`` (6, 6), ``to_rho`` (6, 3).
+    """
+    a = 6 * 6 + 6 * 3
+    b = a + 3 * n_thr
+    return (
+        model[0:36].reshape((6, 6)),
+        model[36:a].reshape((6, 3)),
+        model[a:b].reshape((3, n_thr)),
+        model[b : b + 36].reshape((6, 6)),
+        model[b + 36 : b + 72].reshape((6, 6)),
+        model[b + 72 : b + 90].reshape((6, 3)),
+        model[b + 90 : b + 99].reshape((3, 3)),
+        model[b + 99 : b + 135].reshape((6, 6)),
+        model[b + 135 : b + 171].reshape((6, 6)),
+        model[b + 171 : b + 189].reshape((6, 3)),
+    )
+
+
+@njit
+def filter_parts(filt: Array) -> tuple[Array, Array, Array]:
+    """Views of the packed filter state (51,): estimate x = (p, v) (6,), m and m/s, target LVLH; its covariance
+    P (6, 6); and R (3, 3), body to LVLH at the last admitted sample (the attitude of the period that follows)."""
+    return filt[0:6], filt[6:42].reshape((6, 6)), filt[42:51].reshape((3, 3))
+
+
+@njit
+def _matmul(a: Array, b: Array) -> Array:
+    """``a @ b`` for small matrices, each entry summed in index order (the same floats in every process)."""
+    out = np.empty((a.shape[0], b.shape[1]))
+    for i in range(a.shape[0]):
+        for j in range(b.shape[1]):
+            acc = 0.0
+            for k in range(a.shape[1]):
+                acc += a[i, k] * b[k, j]
+            out[i, j] = acc
+    return out
+
+
+@njit
+def gains(P_pred: Array, phi: Array, noise_var: float) -> tuple[Array, Array, Array, Array, Array]:
+    """The filter's gains for one predicted covariance ``P_pred`` (6, 6), and the track recursion they make.
 
     With ``E`` the position rows, a unit-fault track ``φ`` (6,) goes to ``φ⁻ = Φ φ + drive``, gives the
-    whitened innovation signature ``Lᵀ E φ⁻`` (``V⁻¹ = L Lᵀ``) and is left at ``φ⁻ - K E φ⁻``; as row
-    vectors these are the products ``φ to_rho`` and ``φ to_next`` (plus the drive's share).
+    whitened innovation signature ``Lᵀ E φ⁻`` (``V⁻¹ = L Lᵀ``, ``V = E P_pred Eᵀ + a²/3 I``) and is left at
+    ``φ⁻ - K E φ⁻``; as row vectors these are the products ``φ to_rho`` and ``φ to_next`` (plus the drive's
+    share). Returns K (6, 3), L (3, 3) lower Cholesky factor of V⁻¹, ``I - K E`` (6, 6),
+    ``to_next = Φᵀ (I - K E)ᵀ`` (6, 6) and ``to_rho = Φᵀ Eᵀ L`` (6, 3).
     """
-
-    K: Array
-    """(6, 3) Kalman gain."""
-    L: Array
-    """(3, 3) lower Cholesky factor of V⁻¹, the inverse innovation covariance."""
-    absorb: Array
-    """(6, 6) ``(I - K E)ᵀ``: what the update leaves of a track."""
-    to_next: Array
-    """(6, 6) ``Φᵀ absorb``."""
-    to_rho: Array
-    """(6, 3) ``Φᵀ Eᵀ L``."""
-    IKC: Array
-    """(6, 6) ``I - K E``."""
-
-    @classmethod
-    def of(cls, P_pred: Array, phi: Array, noise_var: float) -> _Gains:
-        V_inv = np.linalg.inv(P_pred[:3, :3] + noise_var * np.eye(3))
-        K = P_pred[:, :3] @ V_inv
-        L = np.linalg.cholesky(V_inv)
-        IKC = np.eye(6)
-        IKC[:, :3] -= K
-        absorb = np.ascontiguousarray(IKC.T)
-        return cls(K, L, absorb, phi.T @ absorb, phi.T[:, :3] @ L, IKC)
+    V_inv = np.linalg.inv(P_pred[:3, :3] + noise_var * np.eye(3))
+    K = _matmul(P_pred[:, :3], V_inv)
+    L = np.linalg.cholesky(V_inv)
+    IKC = np.eye(6)
+    IKC[:, :3] -= K
+    return K, L, IKC, _matmul(phi.T, IKC.T), _matmul(phi.T[:, :3], L)
 
 
+# ---------------------------------------------------------------------------------------------- kernels
+@njit
+def _book_pulses(
+    keys: Ints, booked: Array, t_ns: int, ts_ns: int, t_s: float, ts: float, delay_s: float, on_s: Array, rise_s: Array
+) -> int:
+    """Book the open time (n_thr,) s of one command's pulses on the periods they fall in (the pulse model, exactly).
+
+    ``keys`` (B,) and ``booked`` (B, n_thr) are the bookings by period start stamp (ns; :data:`NO_BOOKING` for a
+    free row). The command is stamped ``t_s`` (``t_ns``); its delay, on-times and rise times are in s. Returns 0,
+    or, when there are not enough free rows (nothing booked then), the number of rows needed.
+    """
+    fires = False
+    longest = -math.inf
+    for i in range(on_s.size):
+        fires = fires or on_s[i] > 0.0
+        longest = max(longest, on_s[i] + rise_s[i])
+    if not fires:  # most periods fire nothing
+        return 0
+    periods = math.ceil((delay_s + longest) / ts) + 1
+    free = 0
+    for key in keys:
+        free += key == NO_BOOKING
+    if free < periods:
+        return keys.size - free + periods
+    n_thr = on_s.size
+    start = np.full((1, n_thr), t_s + delay_s)
+    on = np.empty((1, n_thr))
+    rise = np.empty((1, n_thr))
+    on[0] = on_s
+    rise[0] = rise_s
+    shares = pulse_integrals(t_s + ts * np.arange(periods + 1), pulse_table(start, on, rise), 1, NO_FAULT)
+    for j in range(periods):
+        key = t_ns + j * ts_ns
+        row = -1
+        for b in range(keys.size):
+            if keys[b] == key:
+                row = b
+                break
+        if row >= 0:
+            booked[row] += shares[j]
+        else:
+            for b in range(keys.size):
+                if keys[b] == NO_BOOKING:
+                    row = b
+                    break
+            keys[row] = key
+            booked[row] = shares[j]
+    return 0
+
+
+@njit
+def _delivered(keys: Ints, booked: Array, key: int, ts: float) -> Array:
+    """(n_thr,) mean open fraction delivered over the period starting at stamp ``key`` (ns); bookings up to it
+    are dropped."""
+    u_bar = np.zeros(booked.shape[1])
+    for b in range(keys.size):
+        if keys[b] == key:
+            u_bar = booked[b] / ts
+        if keys[b] <= key:
+            keys[b] = NO_BOOKING
+    return u_bar
+
+
+@njit
+def _new_track(
+    t: float, counters: Ints, tracks: Array, cross: Array, onset: Array, onset_k: Ints, empty: Flags, grid: Ints
+) -> None:
+    """Start the onset ``t`` (sample index k) and drop the onsets the geometric grid no longer keeps.
+
+    ``grid`` (2, levels) holds the onset ages (samples) up to which each spacing applies (the last is the
+    horizon) and the spacings 1, 5, 25, ...; the ring is every track slot but the last (the isolated onset's).
+    """
+    k = counters[NEXT_K]
+    ring = onset.size - 1
+    levels = grid.shape[1]
+    for m in range(ring):
+        if empty[m]:
+            continue
+        level = 0  # which spacing applies at this age
+        while level < levels and grid[0, level] <= k - onset_k[m]:
+            level += 1
+        if level >= levels or onset_k[m] % grid[1, level] != 0:
+            empty[m] = True
+    slot = 0  # the first free one (the oldest slot if none is)
+    for m in range(ring):
+        if empty[m]:
+            slot = m
+            break
+    tracks[:, slot] = 0.0
+    cross[:, slot] = 0.0
+    onset[slot] = t
+    onset_k[slot] = k
+    empty[slot] = False
+    counters[NEXT_K] = k + 1
+
+
+@njit
+def _initialise(
+    t: float,
+    t_ns: int,
+    lidar: Array,
+    R: Array,
+    settings: Array,
+    filt: Array,
+    counters: Ints,
+    times: Array,
+    tracks: Array,
+    cross: Array,
+    onset: Array,
+    onset_k: Ints,
+    empty: Flags,
+    grid: Ints,
+) -> None:
+    """Start the filter at the first sample (of a run or after a gap): the position measured, the velocity
+    unknown (its prior variance), and the first onset."""
+    x, P, R_prev = filter_parts(filt)
+    x[:3] = -lidar
+    P[:] = 0.0
+    for i in range(3):
+        P[i, i] = settings[NOISE_VAR]
+        P[3 + i, 3 + i] = settings[VELOCITY_VAR]
+    R_prev[:] = R
+    counters[STARTED] = 1
+    counters[PREV_NS] = t_ns
+    times[T_START] = t
+    times[T_PREV] = t
+    _new_track(t, counters, tracks, cross, onset, onset_k, empty, grid)
+
+
+@njit
+def _kalman_update(
+    model: Array, settings: Array, filt: Array, counters: Ints, u_bar: Array, y: Array
+) -> tuple[Array, Array, Array, Array, Array, Array, Array]:
+    """One Kalman step with the delivered mean open fractions ``u_bar`` (n_thr,) and ``y = p + e`` (3,), m.
+
+    The known input over the period is ``(T/m) R D ū`` (module doc); the gains are those of the predicted
+    covariance (Joseph form update) until it reaches the DARE solution, then constants. Returns the
+    innovation γ (3,), m; each thruster's LVLH acceleration over the period (3, n_thr) and fully open
+    (3, n_thr), m/s²; and the gains used (:func:`gains`) but K.
+    """
+    n_thr = u_bar.size
+    phi, gamma, accel, Q, P_inf, K, L, IKC, to_next, to_rho = model_parts(model, n_thr)
+    x, P, R = filter_parts(filt)
+    accel_lvlh = np.empty((3, n_thr))  # each thruster's share
+    full = np.empty((3, n_thr))
+    for r in range(3):
+        for i in range(n_thr):
+            acc = 0.0
+            acc_full = 0.0
+            for j in range(3):
+                acc += R[r, j] * (accel[j, i] * u_bar[i])
+                acc_full += R[r, j] * accel[j, i]
+            accel_lvlh[r, i] = acc
+            full[r, i] = acc_full
+    total = np.zeros(3)
+    for r in range(3):
+        for i in range(n_thr):
+            total[r] += accel_lvlh[r, i]
+    x_pred = np.empty(6)
+    for s in range(6):
+        free = 0.0
+        forced = 0.0
+        for j in range(6):
+            free += phi[s, j] * x[j]
+        for c in range(3):
+            forced += gamma[s, c] * total[c]
+        x_pred[s] = free + forced
+    if counters[STEADY] == 0:
+        noise_var = settings[NOISE_VAR]
+        P_pred = _matmul(_matmul(phi, P), phi.T) + Q
+        K, L, IKC, to_next, to_rho = gains(P_pred, phi, noise_var)
+        P[:] = _matmul(_matmul(IKC, P_pred), IKC.T) + _matmul(noise_var * K, K.T)  # Joseph form: stays positive
+        if np.max(np.abs(P_pred - P_inf)) <= settings[STEADY_BOUND]:
+            counters[STEADY] = 1
+    innovation = np.empty(3)
+    for r in range(3):
+        innovation[r] = y[r] - x_pred[r]
+    for s in range(6):
+        acc = 0.0
+        for c in range(3):
+            acc += K[s, c] * innovation[c]
+        x[s] = x_pred[s] + acc
+    return innovation, accel_lvlh, full, L, IKC, to_next, to_rho
+
+
+@njit
+def _update_tracks(
+    tracks: Array,
+    cross: Array,
+    empty: Flags,
+    gamma: Array,
+    accel_lvlh: Array,
+    full: Array,
+    innovation: Array,
+    L: Array,
+    IKC: Array,
+    to_next: Array,
+    to_rho: Array,
+) -> None:
+    """Every hypothesis's unit-fault track one step on (module doc), and its sufficient statistics.
+
+    Hypothesis h < n_thr (stuck at c) is driven by thruster h's full thrust ``g_e``, h >= n_thr (loss of
+    efficiency) by ``g_d``, the negative of what thruster h - n_thr delivered; ``cross`` (n_thr, slots)
+    sums the product of the two whitened signatures of one thruster (the stuck-at likelihood's S_ed).
+    Empty slots are left at φ = 0 and their sums as they are.
+    """
+    n_hyp, slots = tracks.shape[0], tracks.shape[1]
+    n_thr = cross.shape[0]
+    drive_rho = np.empty((n_hyp, 3))  # the drive's share of the whitened signature, drive Eᵀ L
+    drive_next = np.empty((n_hyp, 6))  # and of the next track, drive (I - K E)ᵀ
+    drive = np.empty(6)
+    for h in range(n_hyp):
+        for s in range(6):
+            acc = 0.0
+            for c in range(3):
+                g = full[c, h] if h < n_thr else -accel_lvlh[c, h - n_thr]
+                acc += g * gamma[s, c]
+            drive[s] = acc
+        for i in range(3):
+            acc = 0.0
+            for s in range(3):
+                acc += drive[s] * L[s, i]
+            drive_rho[h, i] = acc
+        for j in range(6):
+            acc = 0.0
+            for s in range(6):
+                acc += drive[s] * IKC[j, s]
+            drive_next[h, j] = acc
+    w = np.empty(3)  # Lᵀ γ: the whitened innovation
+    for i in range(3):
+        acc = 0.0
+        for r in range(3):
+            acc += L[r, i] * innovation[r]
+        w[i] = acc
+    rho = np.empty((n_hyp, 3))
+    for m in range(slots):
+        if empty[m]:
+            tracks[:, m, TRACK_PHI] = 0.0
+            continue
+        for h in range(n_hyp):
+            track = tracks[h, m]
+            # ρ = φ to_rho and φ⁺ = φ to_next as nine running sums over φ's entries: scalars, so that they
+            # stay in registers (this loop is most of a step's cost)
+            r0 = r1 = r2 = n0 = n1 = n2 = n3 = n4 = n5 = 0.0
+            for k in range(6):
+                f = track[k]
+                r0 += f * to_rho[k, 0]
+                r1 += f * to_rho[k, 1]
+                r2 += f * to_rho[k, 2]
+                n0 += f * to_next[k, 0]
+                n1 += f * to_next[k, 1]
+                n2 += f * to_next[k, 2]
+                n3 += f * to_next[k, 3]
+                n4 += f * to_next[k, 4]
+                n5 += f * to_next[k, 5]
+            r0 += drive_rho[h, 0]
+            r1 += drive_rho[h, 1]
+            r2 += drive_rho[h, 2]
+            track[0] = n0 + drive_next[h, 0]
+            track[1] = n1 + drive_next[h, 1]
+            track[2] = n2 + drive_next[h, 2]
+            track[3] = n3 + drive_next[h, 3]
+            track[4] = n4 + drive_next[h, 4]
+            track[5] = n5 + drive_next[h, 5]
+            track[TRACK_D] += r0 * w[0] + r1 * w[1] + r2 * w[2]
+            track[TRACK_S] += r0 * r0 + r1 * r1 + r2 * r2
+            rho[h, 0], rho[h, 1], rho[h, 2] = r0, r1, r2
+        for i in range(n_thr):
+            excess, deficit = rho[i], rho[n_thr + i]
+            cross[i, m] += excess[0] * deficit[0] + excess[1] * deficit[1] + excess[2] * deficit[2]
+
+
+@njit
+def likelihoods(tracks: Array, cross: Array, min_excess: float) -> tuple[Array, Array]:
+    """(n_hyp, slots) log-likelihood ratio and magnitude of every hypothesis and onset (llr 0 where S = 0).
+
+    Rows 0..n_thr-1, stuck at c (c = 1: stuck open): the fault adds ``c`` full thrust and removes the
+    commanded pulses, so the innovation mean is ``c ρ_e + ρ_d`` and
+    ``ℓ(c) = c d_e + d_d - c S_ed - (c² S_e + S_d) / 2``, ``c* = clip((d_e - S_ed) / S_e, c_lo, 1)``.
+    Rows n_thr.., loss of efficiency ψ (ψ = 1: stuck closed): mean ``ψ ρ_d``,
+    ``ℓ(ψ) = ψ d_d - ψ² S_d / 2``, ``ψ* = clip(d_d / S_d, 0, 1)``.
+    """
+    n_hyp, slots = tracks.shape[0], tracks.shape[1]
+    n_thr = cross.shape[0]
+    llr = np.empty((n_hyp, slots))
+    nu = np.empty((n_hyp, slots))
+    for i in range(n_thr):
+        for m in range(slots):
+            d_e, S_e = tracks[i, m, TRACK_D], tracks[i, m, TRACK_S]
+            d_d, S_d = tracks[n_thr + i, m, TRACK_D], tracks[n_thr + i, m, TRACK_S]
+            S_ed = cross[i, m]
+            c = min(max((d_e - S_ed) / (S_e if S_e > 0 else 1.0), min_excess), 1.0)
+            psi = min(max(d_d / (S_d if S_d > 0 else 1.0), 0.0), 1.0)
+            stuck_at = c * d_e + d_d - c * S_ed - 0.5 * (c * c * S_e + S_d)
+            lossy = psi * d_d - 0.5 * psi * psi * S_d
+            llr[i, m] = max(stuck_at, 0.0) if S_e > 0 else 0.0
+            llr[n_thr + i, m] = max(lossy, 0.0) if S_d > 0 else 0.0
+            nu[i, m] = c
+            nu[n_thr + i, m] = psi
+    return llr, nu
+
+
+@njit
+def _lock(
+    m: int, tracks: Array, cross: Array, onset: Array, onset_k: Ints, empty: Flags, llr: Array, nu: Array
+) -> None:
+    """Keep track ``m`` (the isolated onset) in the last slot, out of the ring, so its estimates go on refining
+    past the horizon."""
+    locked = onset.size - 1
+    tracks[:, locked] = tracks[:, m]
+    cross[:, locked] = cross[:, m]
+    llr[:, locked] = llr[:, m]
+    nu[:, locked] = nu[:, m]
+    onset[locked] = onset[m]
+    onset_k[locked] = onset_k[m]
+    empty[locked] = empty[m]
+
+
+@njit
+def _isolate(
+    t: float,
+    settings: Array,
+    counters: Ints,
+    times: Array,
+    per_hypothesis: Array,
+    llr: Array,
+    nu: Array,
+    tracks: Array,
+    cross: Array,
+    onset: Array,
+    onset_k: Ints,
+    empty: Flags,
+) -> tuple[int, int]:
+    """The best (hypothesis, track); once a fault is declared, counts it towards the confirmation while its
+    log-likelihood ratio leads every other hypothesis's by ``isolation_margin``."""
+    n_hyp, slots = llr.shape
+    locked = slots - 1
+    h, m = 0, 0  # the first of the largest, in row order
+    for i in range(n_hyp):
+        for j in range(slots):
+            if llr[i, j] > llr[h, m]:
+                h, m = i, j
+    if counters[DETECTED] and counters[ISOLATED] == 0:
+        others = -math.inf
+        for j in range(n_hyp):
+            if j != h:
+                others = max(others, per_hypothesis[j])
+        if per_hypothesis[h] - others < settings[MARGIN]:
+            counters[HELD] = 0
+        else:
+            counters[HELD] = counters[HELD] + 1 if h == counters[BEST] else 1
+        counters[BEST] = h
+        if counters[HELD] >= settings[CONFIRMATION]:
+            counters[ISOLATED] = h % (n_hyp // 2) + 1
+            times[T_ISOLATION] = t
+            counters[ISOLATED_H] = h
+            _lock(m, tracks, cross, onset, onset_k, empty, llr, nu)
+    elif counters[ISOLATED_H] >= 0:
+        # the isolated hypothesis's onset stays the likeliest one seen: a ring onset that explains the
+        # data better (its pulses since the confirmation have told the onsets apart) replaces it
+        row = llr[counters[ISOLATED_H]]
+        ring = 0
+        for j in range(locked):
+            if row[j] > row[ring]:
+                ring = j
+        if row[ring] > row[locked]:
+            _lock(ring, tracks, cross, onset, onset_k, empty, llr, nu)
+    return h, m
+
+
+@njit
+def estimate(
+    h: int, m: int, llr: Array, nu: Array, tracks: Array, onset: Array, empty: Flags, margin: float
+) -> tuple[int, float, float]:
+    """Kind code, magnitude (c or ψ) and onset of hypothesis ``h`` on track ``m``.
+
+    The kind is a candidate (non-zero) only when the magnitude is settled: its standard error
+    ``1 / sqrt(S)`` is at most :data:`KIND_SIGMA`, and over the onsets the data cannot yet rule out
+    (log-likelihood ratio within ``margin`` of the best, as for the thrusters) the magnitude stays
+    within :data:`KIND_SPREAD` of it and on the same side of :data:`KIND_BOUNDARY`. An onset a few
+    seconds early biases ψ̂ low (it spreads the missing thrust over pulses that were whole) until the
+    thruster's later pulses tell the onsets apart.
+    """
+    magnitude = nu[h, m]
+    S_hm = tracks[h, m, TRACK_S]
+    plausible = 0
+    full = 0
+    spread = 0.0
+    for j in range(onset.size):
+        if llr[h, j] >= llr[h, m] - margin and not empty[j]:
+            plausible += 1
+            full += nu[h, j] >= KIND_BOUNDARY
+            spread = max(spread, abs(nu[h, j] - magnitude))
+    # no onset plausible (m a dropped slot whose sums stayed): nothing settles the magnitude
+    settled = S_hm > 0 and 1.0 / math.sqrt(S_hm) <= KIND_SIGMA and plausible > 0 and spread <= KIND_SPREAD
+    if not settled or 0 < full < plausible:
+        return 0, magnitude, onset[m]
+    if h < llr.shape[0] // 2:
+        kind = _STUCK_OPEN if magnitude >= KIND_BOUNDARY else _STUCK_AT
+    else:
+        kind = _STUCK_CLOSED if magnitude >= KIND_BOUNDARY else _LOSS_OF_EFFICIENCY
+    return kind, magnitude, onset[m]
+
+
+@njit
+def _step(
+    t: float,
+    t_ns: int,
+    lidar: Array,
+    R: Array,
+    model: Array,
+    settings: Array,
+    grid: Ints,
+    filt: Array,
+    counters: Ints,
+    times: Array,
+    tracks: Array,
+    cross: Array,
+    onset: Array,
+    onset_k: Ints,
+    empty: Flags,
+    keys: Ints,
+    booked: Array,
+) -> tuple[Array, float, Array, Array, float, float, float, bool]:
+    """One admitted sample of a started filter (module doc): filter, tracks, test, isolation, estimate.
+
+    ``t`` (s) and ``t_ns``, its stamp (ns); ``lidar`` y_m (3,), m; ``R`` (3, 3) body to LVLH at ``t``.
+    Returns the innovation (3,), m, and its norm; the excess and deficit scores (n_thr,) each; the
+    statistic (NaN before armed); the magnitude and onset (NaN until declared); armed.
+    """
+    n_thr = cross.shape[0]
+    u_bar = _delivered(keys, booked, counters[PREV_NS], settings[TS])
+    innovation, accel_lvlh, full, L, IKC, to_next, to_rho = _kalman_update(
+        model, settings, filt, counters, u_bar, -lidar
+    )
+    gamma = model_parts(model, n_thr)[1]
+    _update_tracks(tracks, cross, empty, gamma, accel_lvlh, full, innovation, L, IKC, to_next, to_rho)
+    filter_parts(filt)[2][:] = R
+    counters[PREV_NS] = t_ns
+    times[T_PREV] = t
+
+    llr, nu = likelihoods(tracks, cross, settings[MIN_EXCESS])
+    n_hyp, slots = llr.shape
+    per_hypothesis = np.empty(n_hyp)
+    for h in range(n_hyp):
+        per_hypothesis[h] = np.max(llr[h])
+    armed = counters[STARTED] == 1 and t - times[T_START] >= settings[ARMING]
+    statistic = np.max(per_hypothesis) if armed else math.nan  # no test before armed
+    if not counters[DETECTED] and statistic >= settings[THRESHOLD]:
+        counters[DETECTED] = 1
+        times[T_DETECTION] = t
+    h, m = _isolate(t, settings, counters, times, per_hypothesis, llr, nu, tracks, cross, onset, onset_k, empty)
+    _new_track(t, counters, tracks, cross, onset, onset_k, empty, grid)
+
+    magnitude, onset_estimate = math.nan, math.nan
+    if counters[DETECTED]:
+        if counters[ISOLATED_H] >= 0:  # the isolated hypothesis and onset stay; the magnitude refines
+            h, m = counters[ISOLATED_H], slots - 1
+        candidate, magnitude, onset_estimate = estimate(h, m, llr, nu, tracks, onset, empty, settings[MARGIN])
+        if counters[ISOLATED_H] >= 0 and not counters[KIND]:
+            # like the thruster, the kind is stated once the same one held for confirmation_samples
+            held = candidate != 0 and candidate == counters[KIND_CANDIDATE]
+            counters[KIND_HELD] = counters[KIND_HELD] + 1 if held else 1
+            counters[KIND_CANDIDATE] = candidate
+            if candidate != 0 and counters[KIND_HELD] >= settings[CONFIRMATION]:
+                counters[KIND] = candidate
+    norm = math.sqrt(innovation[0] * innovation[0] + innovation[1] * innovation[1] + innovation[2] * innovation[2])
+    return (
+        innovation,
+        norm,
+        per_hypothesis[:n_thr].copy(),
+        per_hypothesis[n_thr:].copy(),
+        statistic,
+        magnitude,
+        onset_estimate,
+        armed,
+    )
+
+
+# ---------------------------------------------------------------------------------------------- the scheme
 class GlrScheme:
     """The GLR scheme of the module doc, stepped once per NAV sample (an :class:`~msr_fdi_node.scheme.FdiScheme`).
+
+    The numerics are the compiled kernels of this module; the scheme holds their state as plain arrays
+    (:attr:`x`, :attr:`P`, :attr:`tracks` ...) and turns samples into their arguments and their results
+    into :class:`~msr_common.samples.FdiSample` records.
 
     Parameters
     ----------
@@ -148,48 +720,91 @@ class GlrScheme:
     """Prior standard deviation of the initial relative velocity per axis, m/s: 2.5 times the approach's
     fastest closing speed (2 cm/s), so the filter does not assume the initial state it estimates."""
 
+    BOOKINGS = 16
+    """Periods booked ahead at first (the table grows if a command's pulses reach further)."""
+
     def __init__(self, inputs: SchemeInputs) -> None:
         settings: GlrSettings = inputs.settings.glr
         model = inputs.model
         self.settings = settings
         self.ts = float(model.ts_s)
         self.n_thr = len(model.directions_body)
-        self.phi, self.gamma = cw.cw_discrete(model.mean_motion_radps, self.ts)
-        self.accel_per_thruster = float(model.thrust_n) / float(model.mass_kg) * np.array(model.directions_body).T
-        """(3, n_thr) body-frame acceleration of each fully open thruster, m/s²."""
-        q = float(settings.process_noise_mps2) ** 2
-        self.process_cov = q * self.gamma @ self.gamma.T
         self.noise_var = float(inputs.lidar_noise_m) ** 2 / 3.0
         self.n_hyp = 2 * self.n_thr
+        self._model = np.zeros(model_size(self.n_thr))
+        """The constant model and steady gains, packed (:func:`model_parts`)."""
+        parts = model_parts(self._model, self.n_thr)
+        self.phi, self.gamma, self.accel_per_thruster, self.process_cov, self._P_inf = parts[:5]
+        phi, gamma = cw.cw_discrete(model.mean_motion_radps, self.ts)
+        self.phi[:] = phi
+        self.gamma[:] = gamma
+        self.accel_per_thruster[:] = float(model.thrust_n) / float(model.mass_kg) * np.array(model.directions_body).T
+        """(3, n_thr) body-frame acceleration of each fully open thruster, m/s²."""
+        q = float(settings.process_noise_mps2) ** 2
+        self.process_cov[:] = q * self.gamma @ self.gamma.T
+        position = np.zeros((3, 6))
+        position[:, :3] = np.eye(3)
+        self._P_inf[:] = scipy.linalg.solve_discrete_are(
+            self.phi.T, position.T, self.process_cov, self.noise_var * np.eye(3)
+        )
+        """Steady-state predicted covariance (DARE): once the filter's reaches it, the gains are constants."""
+        for view, value in zip(parts[5:], gains(self._P_inf, self.phi, self.noise_var), strict=True):
+            view[:] = value
+
         horizon = max(1, round(settings.horizon_s / self.ts))
         per_level = settings.onsets_per_level
         ends, spacings = [], []
         while not ends or ends[-1] < horizon:
             spacings.append(ONSET_GRID_FACTOR ** len(ends))
             ends.append(min(horizon, per_level * spacings[-1]))
-        self._level_ends = np.array(ends)
-        """Onset ages (samples) up to which each spacing of the grid applies; the last is the horizon."""
-        self._spacings = np.array(spacings)
-        """Onset spacing (samples) of each level: 1, 5, 25, ..."""
+        self._grid = np.array([ends, spacings], dtype=np.int64)
+        """(2, levels): onset ages (samples) up to which each spacing of the grid applies (the last is the
+        horizon), and the spacings 1, 5, 25, ..."""
         self.n_tracks = sum(
             -(-(end - start) // sp) + 1 for start, end, sp in zip([0, *ends[:-1]], ends, spacings, strict=True)
         )  # most onsets alive at once
-        self.gate = SampleGate(self.ts, self.n_thr)
+
+        self._settings = np.zeros(N_SETTINGS)
+        self._settings[NOISE_VAR] = self.noise_var
+        self._settings[STEADY_BOUND] = STEADY_TOLERANCE * np.max(np.abs(self._P_inf))
+        self._settings[MIN_EXCESS] = settings.min_excess_fraction
+        self._settings[MARGIN] = settings.isolation_margin
+        self._settings[THRESHOLD] = settings.threshold
+        self._settings[ARMING] = settings.arming_s - 1e-9
+        self._settings[CONFIRMATION] = settings.confirmation_samples
+        self._settings[TS] = self.ts
+        self._settings[VELOCITY_VAR] = self.VELOCITY_PRIOR_MPS**2
+        self._threshold = float(settings.threshold)
+        self._arming = float(self._settings[ARMING])
+        self._gap_s = 1.5 * self.ts
         self._ts_ns = to_ns(self.ts)
-        self._no_pulse = np.zeros(self.n_thr)
-        position = np.zeros((3, 6))
-        position[:, :3] = np.eye(3)
-        self._P_inf = scipy.linalg.solve_discrete_are(
-            self.phi.T, position.T, self.process_cov, self.noise_var * np.eye(3)
-        )
-        """Steady-state predicted covariance (DARE): once the filter's reaches it, the gains are constants."""
-        self._gains_inf = _Gains.of(self._P_inf, self.phi, self.noise_var)
+        self.gate = SampleGate(self.ts, self.n_thr)
+
+        slots = self.n_tracks + 1  # the ring of onsets, and the isolated onset (the last slot), which stays
+        self._filter = np.zeros(FILTER_SIZE)
+        self.x, self.P, self._R_prev = filter_parts(self._filter)
+        self._counters = np.zeros(N_COUNTERS, dtype=np.int64)
+        self._times = np.zeros(N_TIMES)
+        self.tracks = np.zeros((self.n_hyp, slots, TRACK_SIZE))
+        """Per hypothesis and track slot: φ, d and S (:data:`TRACK_PHI`, :data:`TRACK_D`, :data:`TRACK_S`)."""
+        self.track_phi = self.tracks[..., TRACK_PHI]
+        self.track_d = self.tracks[..., TRACK_D]
+        self.track_S = self.tracks[..., TRACK_S]
+        self.track_x = np.zeros((self.n_thr, slots))
+        """Per thruster and track, the cross sum Σ ρ_excessᵀ V⁻¹ ρ_deficit of the stuck-at likelihood."""
+        self.track_onset = np.full(slots, np.nan)
+        self.track_onset_k = np.zeros(slots, dtype=np.int64)
+        self._empty = np.ones(slots, dtype=bool)
+        self._keys = np.full(self.BOOKINGS, NO_BOOKING, dtype=np.int64)
+        self._booked = np.zeros((self.BOOKINGS, self.n_thr))
+        """Open time (n_thr,) s booked by the commands seen on each period, by the period's start stamp
+        (:attr:`_keys`, ns)."""
         self.reset()
 
     @property
     def threshold(self) -> float:
         """h, the log-likelihood ratio at which a fault is declared."""
-        return float(self.settings.threshold)
+        return self._threshold
 
     def describe(self) -> list[str]:
         """The test's settings and size, one line each (logged by the FDI node)."""
@@ -203,304 +818,158 @@ class GlrScheme:
         ]
 
     # ------------------------------------------------------------------ state
+    @property
+    def detected(self) -> bool:
+        """A fault has been declared (latched)."""
+        return bool(self._counters[DETECTED])
+
+    @property
+    def detection_time_s(self) -> float:
+        """Time of the declaration, s (NaN: none)."""
+        return float(self._times[T_DETECTION])
+
+    @property
+    def isolated(self) -> int:
+        """The isolated thruster 1..n_thr (0: none yet)."""
+        return int(self._counters[ISOLATED])
+
+    @property
+    def isolation_time_s(self) -> float:
+        """Time of the isolation, s (NaN: none)."""
+        return float(self._times[T_ISOLATION])
+
+    @property
+    def t_start(self) -> float:
+        """Time the filter started, s (NaN before the first sample and after a gap)."""
+        return float(self._times[T_START])
+
     def reset(self) -> None:
         """Forget every sample seen (as constructed)."""
         self.gate.reset()
+        self._counters[:] = 0
+        self._counters[BEST] = -1
+        self._counters[ISOLATED_H] = -1
+        self._times[:] = math.nan
         self._restart()
-        self.detected = False
-        self.detection_time_s = math.nan
-        self.isolated = 0
-        self.isolation_time_s = math.nan
-        self._best = -1
-        self._held = 0
-        self._isolated_h = -1
-        self._kind = 0
-        self._kind_candidate = 0
-        self._kind_held = 0
 
     def _restart(self) -> None:
         """A new filter and empty tests (at the first sample and after a gap)."""
-        self.x = np.zeros(6)
-        self.P = np.zeros((6, 6))
-        self._steady: _Gains | None = None
-        self._started = False
-        self.t_start = math.nan
-        self._booked: dict[int, Array] = {}
-        """Open time (n_thr,) s booked by the commands seen on each period, by the period's start stamp, ns."""
-        self._R_prev = np.eye(3)
-        self._t_prev = math.nan
-        self._k = 0
-        slots = self.n_tracks + 1  # the ring of onsets, and the isolated onset (LOCKED), which stays
-        self.track_phi = np.zeros((self.n_hyp, slots, 6))
-        self.track_d = np.zeros((self.n_hyp, slots))
-        self.track_S = np.zeros((self.n_hyp, slots))
-        self.track_x = np.zeros((self.n_thr, slots))
-        """Per thruster and track, the cross sum Σ ρ_excessᵀ V⁻¹ ρ_deficit of the stuck-at likelihood."""
-        self.track_onset = np.full(slots, np.nan)
-        self.track_onset_k = np.zeros(slots, dtype=np.int64)
-        self._empty = np.ones(slots, dtype=bool)
-        self._any_empty = True
+        self._filter[:] = 0.0
+        self._R_prev[:] = np.eye(3)
+        self._counters[STARTED] = self._counters[STEADY] = self._counters[NEXT_K] = 0
+        self._times[T_START] = self._times[T_PREV] = math.nan
+        self._keys[:] = NO_BOOKING
+        self.tracks[:] = 0.0
+        self.track_x[:] = 0.0
+        self.track_onset[:] = math.nan
+        self.track_onset_k[:] = 0
+        self._empty[:] = True
 
     def armed(self, t_s: float) -> bool:
         """The test is active at ``t_s`` (``arming_s`` after the filter started)."""
-        return self._started and t_s - self.t_start >= self.settings.arming_s - 1e-9
+        return bool(self._counters.item(STARTED)) and t_s - self._times.item(T_START) >= self._arming
 
     # ------------------------------------------------------------------ step
     def step(self, nav: NavSample, command: CommandSample | None) -> FdiSample:
         """Process one NAV sample and the command stamped at its measurement instant (module doc)."""
-        if not self._pulses_readable(command):
-            t = float(nav.measurement_t_s) if isinstance(nav.measurement_t_s, (int, float)) else math.nan
-            return self._status(t, None, math.nan, Validity.REJECTED_NONFINITE, np.zeros((2, self.n_thr)), None)
+        pulses = None
+        if command is not None:
+            try:  # the command's on-times, rise times and delay are what the pulse model reads
+                pulses = command_arrays(command)
+            except (TypeError, ValueError):
+                t = float(nav.measurement_t_s) if isinstance(nav.measurement_t_s, (int, float)) else math.nan
+                return self._status(t, Validity.REJECTED_NONFINITE)
         sample = self.gate.admit(nav, command)
         if not isinstance(sample, Admitted):
-            return self._status(sample.t_s, None, math.nan, sample.validity, np.zeros((2, self.n_thr)), None)
+            return self._status(sample.t_s, sample.validity)
+        assert pulses is not None  # admitted: a command came
+        t = sample.t_s
         code = Validity.VALID
-        if self._started and sample.t_s - self._t_prev > 1.5 * self.ts:
+        if self._counters.item(STARTED) and t - self._times.item(T_PREV) > self._gap_s:
             code = Validity.MISSING_PREVIOUS
             self._restart()
-        self._add_pulses(sample.command)
-        y = -np.asarray(sample.lidar_position_m, dtype=float)
-        if not self._started:
-            self._initialise(sample.t_s, y, sample.body_to_lvlh)
-            return self._status(sample.t_s, None, math.nan, code, np.zeros((2, self.n_thr)), None)
-        innovation = self._update(sample.t_s, y)
-        self._R_prev = sample.body_to_lvlh
-        self._t_prev = sample.t_s
-        llr, nu = self._likelihoods()
-        scores = llr.max(axis=1).reshape(2, self.n_thr)
-        statistic = float(scores.max()) if self.armed(sample.t_s) else math.nan  # no test before armed
-        if not self.detected and statistic >= self.threshold:
-            self.declare(sample.t_s)
-        best = self._isolate(sample.t_s, llr, nu)
-        self._new_track(sample.t_s)
-        return self._status(sample.t_s, innovation, statistic, code, scores, (*best, llr, nu))
+        t_ns = to_ns(t)
+        self._book(t, t_ns, *pulses)
+        lidar, R = sample.lidar_position_m, sample.body_to_lvlh
+        tracks = (self.tracks, self.track_x, self.track_onset, self.track_onset_k, self._empty)
+        if not self._counters.item(STARTED):
+            _initialise(
+                t, t_ns, lidar, R, self._settings, self._filter, self._counters, self._times, *tracks, self._grid
+            )
+            return self._status(t, code)
+        innovation, norm, excess, deficit, statistic, magnitude, onset, armed = _step(
+            t, t_ns, lidar, R, self._model, self._settings, self._grid, self._filter, self._counters, self._times,
+            *tracks, self._keys, self._booked,
+        )  # fmt: skip
+        return self._sample(t, code, innovation, norm, statistic, armed, magnitude, onset, excess, deficit)
 
     def declare(self, t_s: float) -> None:
         """Declare a fault at ``t_s`` (this test's own alarm, or another's that this scheme isolates)."""
-        if not self.detected:
-            self.detected = True
-            self.detection_time_s = t_s
+        if not self._counters[DETECTED]:
+            self._counters[DETECTED] = 1
+            self._times[T_DETECTION] = t_s
 
     # ------------------------------------------------------------------ parts
-    def _initialise(self, t: float, y: Array, R: Array) -> None:
-        self.x[:3] = y
-        self.P = np.diag([self.noise_var] * 3 + [self.VELOCITY_PRIOR_MPS**2] * 3)
-        self._started = True
-        self.t_start = t
-        self._t_prev = t
-        self._R_prev = R
-        self._new_track(t)
-
-    def _add_pulses(self, command: CommandSample) -> None:
-        """Book the open time of ``command``'s pulses on the periods they fall in (the pulse model, exactly)."""
-        on = np.asarray(command.on_times_s, dtype=float)
-        if not np.any(on > 0.0):  # most periods fire nothing
-            return
-        delay = float(command.delay_s)
-        rise = np.asarray(command.rise_times_s, dtype=float)
-        periods = math.ceil((delay + float(np.max(on + rise))) / self.ts) + 1
-        t_c = float(command.t_s)
-        train = PulseTrain(np.full((1, self.n_thr), t_c + delay), on[None, :], rise[None, :])
-        shares = train.integrals_on_grid(t_c + self.ts * np.arange(periods + 1))
-        k0 = to_ns(t_c)
-        for j in range(periods):
-            key = k0 + j * self._ts_ns
-            if key in self._booked:
-                self._booked[key] += shares[j]
-            else:
-                self._booked[key] = shares[j].copy()
-
-    def _pulses_readable(self, command: CommandSample | None) -> bool:
-        """The command's on-times, rise times and delay are what the pulse model reads (or there is no command)."""
-        if command is None:
-            return True
-        try:
-            on = np.asarray(command.on_times_s, dtype=float)
-            rise = np.asarray(command.rise_times_s, dtype=float)
-            delay = float(command.delay_s)
-        except (TypeError, ValueError):
-            return False
-        shapes = on.shape == (self.n_thr,) and rise.shape == (self.n_thr,)
-        return bool(
-            shapes and np.all(np.isfinite(on)) and np.all(np.isfinite(rise)) and math.isfinite(delay)
-            and np.all(on >= 0) and np.all(rise >= 0) and delay >= 0
-        )  # fmt: skip
-
-    def _delivered(self, t0: float) -> Array:
-        """(n_thr,) mean open fraction delivered over the period starting at ``t0`` (bookings up to it dropped)."""
-        key = to_ns(t0)
-        for old in [k for k in self._booked if k < key]:
-            del self._booked[old]
-        return self._booked.pop(key, self._no_pulse) / self.ts
-
-    def _update(self, t: float, y: Array) -> Array:
-        u_bar = self._delivered(self._t_prev)
-        accel_lvlh = self._R_prev @ (self.accel_per_thruster * u_bar)  # (3, n_thr): each thruster's share
-        x_pred = self.phi @ self.x + self.gamma @ accel_lvlh.sum(axis=1)
-        if self._steady is None:
-            P_pred = self.phi @ self.P @ self.phi.T + self.process_cov
-            g = _Gains.of(P_pred, self.phi, self.noise_var)
-            self.P = g.IKC @ P_pred @ g.IKC.T + self.noise_var * g.K @ g.K.T  # Joseph form: stays positive
-            if np.max(np.abs(P_pred - self._P_inf)) <= STEADY_TOLERANCE * np.max(np.abs(self._P_inf)):
-                self._steady = self._gains_inf
-        else:
-            g = self._steady
-        innovation = y - x_pred[:3]
-        full = self._R_prev @ self.accel_per_thruster  # (3, n_thr) fully open, LVLH
-        drive = np.concatenate([full.T, -accel_lvlh.T]) @ self.gamma.T  # (16, 6): excess, then deficit
-        flat = self.track_phi.reshape(-1, 6)
-        rho_w = (flat @ g.to_rho).reshape((*self.track_d.shape, 3)) + (drive[:, :3] @ g.L)[:, None, :]
-        nxt = (flat @ g.to_next).reshape(self.track_phi.shape) + (drive @ g.absorb)[:, None, :]
-        if self._any_empty:
-            rho_w[:, self._empty, :] = 0.0
-            nxt[:, self._empty, :] = 0.0
-        self.track_phi = nxt
-        self.track_d += rho_w @ (g.L.T @ innovation)
-        self.track_S += np.einsum("hmi,hmi->hm", rho_w, rho_w)
-        self.track_x += np.einsum("hmi,hmi->hm", rho_w[: self.n_thr], rho_w[self.n_thr :])
-        self.x = x_pred + g.K @ innovation
-        return innovation
-
-    def _likelihoods(self) -> tuple[Array, Array]:
-        """(16, M) log-likelihood ratio and magnitude of every hypothesis and onset (0 for empty tracks).
-
-        Rows 0..7, stuck at c (c = 1: stuck open): the fault adds ``c`` full thrust and removes the
-        commanded pulses, so the innovation mean is ``c ρ_e + ρ_d`` and
-        ``ℓ(c) = c d_e + d_d - c S_ed - (c² S_e + S_d) / 2``, ``c* = clip((d_e - S_ed) / S_e, c_lo, 1)``.
-        Rows 8..15, loss of efficiency ψ (ψ = 1: stuck closed): mean ``ψ ρ_d``,
-        ``ℓ(ψ) = ψ d_d - ψ² S_d / 2``, ``ψ* = clip(d_d / S_d, 0, 1)``.
-        """
-        n = self.n_thr
-        d, S = self.track_d, self.track_S
-        d_e, d_d, S_e, S_d, S_ed = d[:n], d[n:], S[:n], S[n:], self.track_x
-        c = np.clip((d_e - S_ed) / np.where(S_e > 0, S_e, 1.0), self.settings.min_excess_fraction, 1.0)
-        psi = np.clip(d_d / np.where(S_d > 0, S_d, 1.0), 0.0, 1.0)
-        stuck_at = c * d_e + d_d - c * S_ed - 0.5 * (c * c * S_e + S_d)
-        lossy = psi * d_d - 0.5 * psi * psi * S_d
-        llr = np.where(S > 0, np.concatenate([stuck_at, lossy]), 0.0)
-        return np.maximum(llr, 0.0), np.concatenate([c, psi])
-
-    def _isolate(self, t: float, llr: Array, nu: Array) -> tuple[int, int]:
-        """The best (hypothesis, track); once a fault is declared, counts it towards the confirmation while
-        its log-likelihood ratio leads every other hypothesis's by ``isolation_margin``."""
-        per_hypothesis = llr.max(axis=1)
-        flat = int(np.argmax(llr))
-        h, m = divmod(flat, llr.shape[1])
-        if self.detected and self.isolated == 0:
-            lead = per_hypothesis[h] - np.max(np.delete(per_hypothesis, h))
-            if lead < self.settings.isolation_margin:
-                self._held = 0
-            else:
-                self._held = self._held + 1 if h == self._best else 1
-            self._best = h
-            if self._held >= self.settings.confirmation_samples:
-                self.isolated = h % self.n_thr + 1
-                self.isolation_time_s = t
-                self._isolated_h = h
-                self._lock(m, llr, nu)
-        elif self._isolated_h >= 0:
-            # the isolated hypothesis's onset stays the likeliest one seen: a ring onset that explains the
-            # data better (its pulses since the confirmation have told the onsets apart) replaces it
-            ring = int(np.argmax(llr[self._isolated_h, :LOCKED]))
-            if llr[self._isolated_h, ring] > llr[self._isolated_h, LOCKED]:
-                self._lock(ring, llr, nu)
-        return h, m
-
-    def _lock(self, m: int, llr: Array, nu: Array) -> None:
-        """Keep track ``m`` (the isolated onset) out of the ring, so its estimates go on refining past the horizon."""
-        for a in (self.track_phi, self.track_d, self.track_S, self.track_x, llr, nu):
-            a[:, LOCKED] = a[:, m]
-        for a in (self.track_onset, self.track_onset_k, self._empty):
-            a[LOCKED] = a[m]
-        self._any_empty = bool(self._empty.any())
-
-    def _new_track(self, t: float) -> None:
-        """Start the onset ``t`` (sample index k) and drop the onsets the geometric grid no longer keeps."""
-        k = self._k
-        live = ~self._empty[:LOCKED]
-        age = k - self.track_onset_k[:LOCKED]
-        level = np.searchsorted(self._level_ends, age, side="right")  # which spacing applies at this age
-        spacing = np.take(self._spacings, level, mode="clip")
-        gone = live & ((level >= len(self._level_ends)) | (self.track_onset_k[:LOCKED] % spacing != 0))
-        self._empty[:LOCKED][gone] = True
-        slot = int(np.argmax(self._empty[:LOCKED]))
-        for a in (self.track_phi, self.track_d, self.track_S, self.track_x):
-            a[:, slot] = 0.0
-        self.track_onset[slot] = t
-        self.track_onset_k[slot] = k
-        self._empty[slot] = False
-        self._any_empty = bool(self._empty.any())
-        self._k += 1
+    def _book(self, t: float, t_ns: int, on: Array, rise: Array, delay: float) -> None:
+        """Book the open time of the command's pulses on the periods they fall in (the pulse model, exactly)."""
+        needed = _book_pulses(self._keys, self._booked, t_ns, self._ts_ns, t, self.ts, delay, on, rise)
+        if needed:  # a pulse reaching further ahead than any before: more rows, then book
+            rows = max(needed, 2 * self._keys.size)
+            keys = np.full(rows, NO_BOOKING, dtype=np.int64)
+            booked = np.zeros((rows, self.n_thr))
+            keys[: self._keys.size] = self._keys
+            booked[: self._keys.size] = self._booked
+            self._keys, self._booked = keys, booked
+            _book_pulses(self._keys, self._booked, t_ns, self._ts_ns, t, self.ts, delay, on, rise)
 
     def _estimate(self, h: int, m: int, llr: Array, nu: Array) -> tuple[int, float, float]:
-        """Kind code, magnitude (c or ψ) and onset of hypothesis ``h`` on track ``m``.
+        """Kind code, magnitude (c or ψ) and onset of hypothesis ``h`` on track ``m`` (:func:`estimate`)."""
+        return estimate(h, m, llr, nu, self.tracks, self.track_onset, self._empty, self._settings[MARGIN])
 
-        The kind is a candidate (non-zero) only when the magnitude is settled: its standard error
-        ``1 / sqrt(S)`` is at most :data:`KIND_SIGMA`, and over the onsets the data cannot yet rule out
-        (log-likelihood ratio within ``isolation_margin`` of the best, as for the thrusters) the magnitude
-        stays within :data:`KIND_SPREAD` of it and on the same side of :data:`KIND_BOUNDARY`. An onset a few
-        seconds early biases ψ̂ low (it spreads the missing thrust over pulses that were whole) until the
-        thruster's later pulses tell the onsets apart.
-        """
-        magnitude = float(nu[h, m])
-        onset = float(self.track_onset[m])
-        S = self.track_S[h, m]
-        plausible = nu[h, (llr[h] >= llr[h, m] - self.settings.isolation_margin) & ~self._empty]
-        sides = plausible >= KIND_BOUNDARY
-        settled = S > 0 and 1.0 / math.sqrt(S) <= KIND_SIGMA and np.max(np.abs(plausible - magnitude)) <= KIND_SPREAD
-        if not settled or sides.any() != sides.all():
-            return 0, magnitude, onset
-        full = magnitude >= KIND_BOUNDARY
-        if h < self.n_thr:
-            kind = FaultType.STUCK_OPEN if full else FaultType.STUCK_AT
-        else:
-            kind = FaultType.STUCK_CLOSED if full else FaultType.LOSS_OF_EFFICIENCY
-        return FAULT_TYPE_CODES[kind], magnitude, onset
+    def _status(self, t: float, code: Validity) -> FdiSample:
+        """The status of a sample that ran no test (rejected, or the filter's first)."""
+        nan3 = np.full(3, math.nan)
+        zeros = np.zeros(self.n_thr)
+        return self._sample(t, code, nan3, math.nan, math.nan, self.armed(t), math.nan, math.nan, zeros, zeros.copy())
 
-    def _status(
+    def _sample(
         self,
         t: float,
-        innovation: Array | None,
-        statistic: float,
         code: Validity,
-        scores: Array,
-        found: tuple[int, int, Array, Array] | None,
+        residual: Array,
+        residual_norm: float,
+        statistic: float,
+        armed: bool,
+        magnitude: float,
+        onset: float,
+        excess: Array,
+        deficit: Array,
     ) -> FdiSample:
-        magnitude, onset = math.nan, math.nan
-        if found is not None and self.detected:
-            h, m, llr, nu = found
-            if self._isolated_h >= 0:  # the isolated hypothesis and onset stay; the magnitude refines
-                h, m = self._isolated_h, LOCKED
-            candidate, magnitude, onset = self._estimate(h, m, llr, nu)
-            if self._isolated_h >= 0 and not self._kind:
-                # like the thruster, the kind is stated once the same one held for confirmation_samples
-                self._kind_held = self._kind_held + 1 if candidate and candidate == self._kind_candidate else 1
-                self._kind_candidate = candidate
-                if candidate and self._kind_held >= self.settings.confirmation_samples:
-                    self._kind = candidate
-        kind = self._kind
-        r = np.full(3, np.nan) if innovation is None else innovation
-        return FdiSample(
-            t_s=t,
-            residual=r.copy(),
-            residual_norm=float(np.linalg.norm(r)) if innovation is not None else math.nan,
-            threshold=math.nan,
-            detected=self.detected,
-            sigma=(0, 0, 0),
-            isolated_thruster=self.isolated,
-            confirmed=self.isolated != 0,
-            correlations=np.zeros(self.n_thr),
-            validity=int(code),
-            candidate=(self._best % self.n_thr + 1) if self._best >= 0 else 0,
-            armed=self.armed(t),
-            detection_time_s=self.detection_time_s,
-            isolation_time_s=self.isolation_time_s,
-            statistic=statistic,
-            statistic_threshold=self.threshold,
-            detected_by=DETECTED_BY_SEQUENTIAL if self.detected else 0,
-            fault_kind=kind,
-            magnitude=magnitude,
-            onset_estimate_s=onset,
-            excess_scores=scores[0].copy(),
-            deficit_scores=scores[1].copy(),
+        counters, times = self._counters.tolist(), self._times.tolist()
+        detected, isolated, best = counters[DETECTED], counters[ISOLATED], counters[BEST]
+        return FdiSample.fast(
+            **{
+                "t_s": t,
+                "residual": residual,
+                "residual_norm": residual_norm,
+                "threshold": math.nan,
+                "detected": bool(detected),
+                "sigma": (0, 0, 0),
+                "isolated_thruster": isolated,
+                "confirmed": isolated != 0,
+                "correlations": np.zeros(self.n_thr),
+                "validity": int(code),
+                "candidate": (best % self.n_thr + 1) if best >= 0 else 0,
+                "armed": armed,
+                "detection_time_s": times[T_DETECTION],
+                "isolation_time_s": times[T_ISOLATION],
+                "statistic": statistic,
+                "statistic_threshold": self._threshold,
+                "detected_by": DETECTED_BY_SEQUENTIAL if detected else 0,
+                "fault_kind": counters[KIND],
+                "magnitude": magnitude,
+                "onset_estimate_s": onset,
+                "excess_scores": excess,
+                "deficit_scores": deficit,
+            }
         )

@@ -1,11 +1,50 @@
-"""Run-time discrete residual generator (14): one step per NAV sample, O(1), no allocation."""
+"""Run-time discrete residual generator (14): one step per NAV sample, O(1), compiled.
+
+The step is the kernel :func:`residual_step` (and :func:`residual_predict` across a missing sample),
+called by :class:`ResidualGenerator` and, on the same arrays, by the compiled step of
+:class:`~msr_fdi_node.fdi.Fdi`. The products are ``np.dot`` as in numpy, so the floats are numpy's.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
 
+from msr_common.jit import njit
+
 Array = NDArray[np.float64]
+
+
+@njit
+def residual_step(Phi: Array, Gamma: Array, C_r: Array, D_r: Array, z: Array, u: Array, y: Array, r: Array) -> None:
+    """One step of (14): r(k) = C_r z(k) + D_r w(k) into ``r`` (3,), then z ← z(k+1) = Φ z(k) + Γ w(k) in place.
+
+    ``w = (u, y)``: u (n_u,) the LVLH force, N, and y (3,) = -y_m the measured position, m.
+    Φ (n, n), Γ (n, n_u + 3), C_r (3, n), D_r (3, n_u + 3); z (n,).
+    """
+    n_u = u.shape[0]
+    w = np.empty(n_u + y.shape[0])
+    w[:n_u] = u
+    w[n_u:] = y
+    r[:] = np.dot(C_r, z) + np.dot(D_r, w)
+    z[:] = np.dot(Phi, z) + np.dot(Gamma, w)
+
+
+@njit
+def predicted_measurement(C_r: Array, D_u: Array, neg_D_y_inv: Array, z: Array, u: Array) -> Array:
+    """The y (3,) for which r(k) = 0 at state z with input u: y = -D_y⁻¹ (C_r z + D_u u).
+
+    D_u (3, n_u) and D_y (3, 3) are the input and measurement columns of D_r; ``neg_D_y_inv`` is -D_y⁻¹.
+    """
+    return np.dot(neg_D_y_inv, np.dot(C_r, z) + np.dot(D_u, u))
+
+
+@njit
+def residual_predict(
+    Phi: Array, Gamma: Array, C_r: Array, D_r: Array, D_u: Array, neg_D_y_inv: Array, z: Array, u: Array, r: Array
+) -> None:
+    """One step of (14) without a measurement: y is the generator's own prediction, so r = 0 (up to rounding)."""
+    residual_step(Phi, Gamma, C_r, D_r, z, u, predicted_measurement(C_r, D_u, neg_D_y_inv, z, u), r)
 
 
 class ResidualGenerator:
@@ -39,55 +78,52 @@ class ResidualGenerator:
         self.n_states = n
         self.n_in = Gamma.shape[1]
         self.n_u = self.n_in - C_r.shape[0]
-        self._z = np.zeros(n)
-        self._z_next = np.zeros(n)
-        self._tmp = np.zeros(n)
-        self._w = np.zeros(self.n_in)
-        self._r = np.zeros(C_r.shape[0])
-        self._r2 = np.zeros(C_r.shape[0])
+        self.z = np.zeros(n)
+        """(n,) the state z, advanced in place by the kernels (:attr:`state` is a copy)."""
+        self.r = np.zeros(C_r.shape[0])
+        """(3,) the last residual r(k), m, written in place by the kernels."""
         # measurement that makes r = 0 (the generator's own prediction): y = -D_y⁻¹ (C_r z + D_u u)
         D_y = D_r[:, self.n_u :]
-        self._D_y_inv = np.linalg.inv(D_y) if D_y.shape[0] == D_y.shape[1] else np.linalg.pinv(D_y)
+        D_y_inv = np.linalg.inv(D_y) if D_y.shape[0] == D_y.shape[1] else np.linalg.pinv(D_y)
+        self.D_u = np.ascontiguousarray(D_r[:, : self.n_u])
+        self.neg_D_y_inv = np.ascontiguousarray(-D_y_inv)
 
     @property
     def state(self) -> Array:
         """Copy of the state z (n,)."""
-        return self._z.copy()
+        return self.z.copy()
 
     def reset(self, z0: Array | None = None) -> None:
         """Set the state to ``z0`` (n,) or to zero."""
         if z0 is None:
-            self._z[:] = 0.0
+            self.z[:] = 0.0
         else:
             z0 = np.asarray(z0, dtype=float)
             if z0.shape != (self.n_states,):
                 raise ValueError(f"ResidualGenerator.reset: z0 must have shape ({self.n_states},), got {z0.shape}")
-            self._z[:] = z0
+            self.z[:] = z0
 
     def step(self, u: Array, y: Array) -> Array:
         """Residual r(k) (3,) for input u(k) (3,) and measurement y(k) (3,); advances the state.
 
         The returned array is an internal buffer, overwritten by the next call: copy it to keep it.
         """
-        w = self._w
-        w[: self.n_u] = u
-        w[self.n_u :] = y
-        np.dot(self.C_r, self._z, out=self._r)
-        np.dot(self.D_r, w, out=self._r2)
-        self._r += self._r2
-        np.dot(self.Phi, self._z, out=self._z_next)
-        np.dot(self.Gamma, w, out=self._tmp)
-        self._z_next += self._tmp
-        self._z, self._z_next = self._z_next, self._z
-        return self._r
+        residual_step(self.Phi, self.Gamma, self.C_r, self.D_r, self.z, _floats(u), _floats(y), self.r)
+        return self.r
 
     def predicted_measurement(self, u: Array) -> Array:
         """The y (3,) for which r(k) = 0 at the current state with input u (the generator's prediction)."""
-        return -self._D_y_inv @ (self.C_r @ self._z + self.D_r[:, : self.n_u] @ u)
+        return predicted_measurement(self.C_r, self.D_u, self.neg_D_y_inv, self.z, _floats(u))
 
     def predict(self, u: Array) -> None:
         """Advance one step without a measurement: y is replaced by :meth:`predicted_measurement`.
 
         Used across missing NAV samples (open-loop propagation of the observer with the last input).
         """
-        self.step(u, self.predicted_measurement(u))
+        residual_predict(
+            self.Phi, self.Gamma, self.C_r, self.D_r, self.D_u, self.neg_D_y_inv, self.z, _floats(u), self.r
+        )
+
+
+def _floats(a: Array) -> Array:
+    return np.asarray(a, dtype=np.float64)

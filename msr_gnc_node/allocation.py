@@ -13,10 +13,14 @@ thrusters can deliver over a control period form the zonotope ``Z = {A u : 0 ≤
 For ``w`` inside ``Z`` (the normal case: the controller scales its demand into ``Z``,
 see :meth:`ThrusterAllocator.feasible_scale`) step 1 is ``A u = w`` exactly, ``u`` lives on
 the 2-dimensional null space of ``A`` and step 2 is the Euclidean projection of a point onto
-a polygon, solved in closed form by enumerating its 129 candidate points (vectorised,
-~25 µs). Outside ``Z`` a small primal active-set method solves the (tiny-regularised)
-bounded least squares problem. ``Z`` is described by its facets (normals orthogonal to
-5 of the 8 columns), which also gives the exact largest feasible scale of any wrench.
+a polygon, solved in closed form by enumerating its 129 candidate points. Outside ``Z`` a
+small primal active-set method solves the (tiny-regularised) bounded least squares
+problem. ``Z`` is described by its facets (normals orthogonal to 5 of the 8 columns),
+which also gives the exact largest feasible scale of any wrench. No LP solver runs per step.
+
+Both stages are compiled (:func:`allocate_wrench`, :func:`feasible_scale`); the GNC step
+(:mod:`msr_gnc_node.gnc`) calls :func:`allocate_wrench` from its own compiled core with the
+tables :class:`ThrusterAllocator` builds once (:attr:`ThrusterAllocator.kernel_settings`).
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from msr_common.compiled_math import clip
+from msr_common.jit import njit
 from msr_common.scenario import Thrusters
 from msr_common.thruster_layout import wrench_matrix
 
@@ -34,6 +40,200 @@ Array = NDArray[np.float64]
 
 _FEAS_TOL = 1e-9
 """Tolerance on the normalised bounds and facets, dimensionless."""
+
+ALLOCATED = 0
+"""Status of :func:`allocate_wrench`: open rates found."""
+WRENCH_NOT_FINITE = 1
+"""Status of :func:`allocate_wrench`: the wrench holds inf or NaN."""
+NOT_CONVERGED = 2
+"""Status of :func:`allocate_wrench`: the bounded least squares did not converge."""
+
+
+def raise_for_status(status: int, wrench: Array) -> None:
+    """Raise the error an :func:`allocate_wrench` status other than :data:`ALLOCATED` stands for."""
+    if status == WRENCH_NOT_FINITE:
+        raise ValueError(f"wrench must be a finite (6,) [force N; torque N m], got {wrench!r}")
+    if status == NOT_CONVERGED:
+        raise RuntimeError(f"bounded least squares did not converge for wrench {wrench}")
+
+
+# ---------------------------------------------------------------------------------- compiled cores
+@njit
+def _matvec(a: Array, x: Array) -> Array:
+    """``a @ x`` (m,) of ``a`` (m, n) with numpy's floats: numpy takes a BLAS dot, not gemv, when m == 1."""
+    if a.shape[0] == 1:
+        return np.array([np.dot(a[0], x)])
+    return a @ x
+
+
+@njit
+def feasible_scale(wrench_n: Array, facet_normals: Array, facet_offsets: Array) -> float:
+    """Largest α ≥ 0 with ``α · wrench_n`` inside Z; ``inf`` if no facet bounds it.
+
+    ``wrench_n`` (6,) normalised wrench, ``facet_normals`` (F, 6), ``facet_offsets`` (F,).
+    """
+    p = facet_normals @ wrench_n
+    alpha = np.inf
+    for i in range(p.shape[0]):
+        if p[i] > 0:
+            a = facet_offsets[i] / p[i]
+            if a < alpha:
+                alpha = a
+    return alpha
+
+
+@njit
+def _exact(wn: Array, u0: Array, u_map: Array, cand0: Array, cand_map: Array) -> tuple[Array, bool]:
+    """Minimum-fuel u (k,) with ``An u = wn``, 0 ≤ u ≤ 1; False if no candidate is feasible.
+
+    The candidates' open rates ``u0 + u_map wn`` ((c k,)) and offsets from z0 ``cand0 + cand_map wn`` ((2 c,))
+    are affine in the normalised wrench ``wn`` (6,) (:meth:`ThrusterAllocator._tabulate_candidates`).
+    """
+    n_cand = cand0.shape[0] // 2
+    k = u0.shape[0] // n_cand
+    u = (u0 + u_map @ wn).reshape(n_cand, k)
+    dz = (cand0 + cand_map @ wn).reshape(n_cand, 2)
+    d2 = np.empty(n_cand)
+    found = False
+    for c in range(n_cand):
+        ok = True
+        for i in range(k):  # NaN fails both tests, as it fails numpy's min and max
+            if not (u[c, i] >= -_FEAS_TOL and u[c, i] <= 1.0 + _FEAS_TOL):
+                ok = False
+                break
+        d2[c] = dz[c, 0] * dz[c, 0] + dz[c, 1] * dz[c, 1] if ok else np.inf
+        found = found or ok
+    best = u[np.argmin(d2)]
+    out = np.empty(k)
+    for i in range(k):
+        out[i] = clip(best[i], 0.0, 1.0)
+    return out, found
+
+
+@njit
+def _split(fixed: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Indices (ascending) of the free and of the fixed variables of the working set ``fixed`` (k,)."""
+    n_fixed = 0
+    for i in range(fixed.shape[0]):
+        n_fixed += fixed[i]
+    free_idx = np.empty(fixed.shape[0] - n_fixed, dtype=np.int64)
+    fixed_idx = np.empty(n_fixed, dtype=np.int64)
+    n_free = n_fixed = 0
+    for i in range(fixed.shape[0]):
+        if fixed[i]:
+            fixed_idx[n_fixed] = i
+            n_fixed += 1
+        else:
+            free_idx[n_free] = i
+            n_free += 1
+    return free_idx, fixed_idx
+
+
+@njit
+def _bounded_least_squares(wn: Array, an: Array, h: Array, rho_lambda: float) -> tuple[Array, bool]:
+    """Primal active-set solution (k,) of min ½||An u - wn||² + ρ(½||u||² + λΣu), 0 ≤ u ≤ 1; False if it
+    did not converge.
+
+    ``an`` (6, k) the normalised wrench matrix, ``h`` (k, k) = AnᵀAn + ρ I, ``rho_lambda`` = ρ λ.
+    """
+    k = an.shape[1]
+    g = an.T @ wn - rho_lambda
+    x = np.zeros(k)
+    fixed = np.ones(k, dtype=np.bool_)  # working set: variables held at a bound
+    tol = 1e-12
+    for _ in range(10 * k + 10):
+        free_idx, fixed_idx = _split(fixed)
+        if free_idx.size > 0:
+            h_ff = np.empty((free_idx.size, free_idx.size))
+            rhs = np.empty(free_idx.size)
+            for r, i in enumerate(free_idx):
+                for c, j in enumerate(free_idx):
+                    h_ff[r, c] = h[i, j]
+                rhs[r] = g[i]
+            if fixed_idx.size > 0:
+                h_fx = np.empty((free_idx.size, fixed_idx.size))
+                x_fx = np.empty(fixed_idx.size)
+                for c, j in enumerate(fixed_idx):
+                    x_fx[c] = x[j]
+                    for r, i in enumerate(free_idx):
+                        h_fx[r, c] = h[i, j]
+                rhs = rhs - _matvec(h_fx, x_fx)
+            p_free = np.linalg.solve(h_ff, rhs)
+            inside = True
+            for r in range(free_idx.size):
+                inside = inside and -tol <= p_free[r] <= 1.0 + tol
+            if inside:  # the fixed variables stay at their bounds
+                for r, i in enumerate(free_idx):
+                    x[i] = clip(p_free[r], 0.0, 1.0)
+            else:
+                # step towards p until the first bound is hit
+                dx = np.zeros(k)
+                for r, i in enumerate(free_idx):
+                    dx[i] = p_free[r] - x[i]
+                a_lo = np.full(k, np.inf)
+                a_hi = np.full(k, np.inf)
+                for i in free_idx:
+                    if dx[i] < 0:
+                        a_lo[i] = -x[i] / dx[i]
+                    elif dx[i] > 0:
+                        a_hi[i] = (1.0 - x[i]) / dx[i]
+                i_hit, a_hit = 0, np.inf  # first index of the smallest step (numpy's argmin)
+                for i in range(k):
+                    a = a_lo[i] if a_lo[i] <= a_hi[i] else a_hi[i]
+                    if a < a_hit:
+                        i_hit, a_hit = i, a
+                step = 1.0 if 1.0 < a_hit else a_hit
+                for i in range(k):
+                    x[i] = clip(x[i] + step * dx[i], 0.0, 1.0)
+                x[i_hit] = 0.0 if a_lo[i_hit] <= a_hi[i_hit] else 1.0
+                fixed[i_hit] = True
+                continue
+        grad = h @ x - g
+        i_min, m_min = 0, np.inf  # the fixed variable whose multiplier (≥ 0 at the optimum) is the most negative
+        for i in range(k):
+            if fixed[i]:
+                m = grad[i] if x[i] <= 0.5 else -grad[i]
+                if m < m_min:
+                    i_min, m_min = i, m
+        if m_min >= -1e-14:
+            return x, True
+        fixed[i_min] = False
+    return x, False
+
+
+@njit
+def allocate_wrench(
+    wrench: Array,
+    scale: Array,
+    facet_normals: Array,
+    facet_offsets: Array,
+    exact: bool,
+    u0: Array,
+    u_map: Array,
+    cand0: Array,
+    cand_map: Array,
+    an: Array,
+    h: Array,
+    rho_lambda: float,
+) -> tuple[Array, int]:
+    """Open rates (k,) in [0, 1] for the body wrench (6,) [force N; torque N m], and a status
+    (:data:`ALLOCATED`, :data:`WRENCH_NOT_FINITE`, :data:`NOT_CONVERGED`).
+
+    Settings: the normalisation ``scale`` (6,), the facets of Z (:func:`feasible_scale`), whether the
+    exact stage applies (``exact``: rank 6 and a 2-dimensional null space) with its tables
+    (:func:`_exact`), and the least-squares terms (:func:`_bounded_least_squares`).
+    """
+    k = an.shape[1]
+    for i in range(6):
+        if not np.isfinite(wrench[i]):
+            return np.zeros(k), WRENCH_NOT_FINITE
+    wn = wrench / scale
+    if exact and np.max(facet_normals @ wn - facet_offsets) <= _FEAS_TOL:
+        u, found = _exact(wn, u0, u_map, cand0, cand_map)
+        if found:
+            return u, ALLOCATED
+    u, converged = _bounded_least_squares(wn, an, h, rho_lambda)
+    return u, ALLOCATED if converged else NOT_CONVERGED
 
 
 class ThrusterAllocator:
@@ -70,15 +270,32 @@ class ThrusterAllocator:
         self.scale = np.array([thrust_n] * 3 + [thrust_n * arm] * 3, dtype=float)
         """(6,) division that makes wrenches dimensionless (thrust and thrust × arm)."""
         an = self.matrix / self.scale[:, None]
-        self._an = an
         self._rank = int(np.linalg.matrix_rank(an))
         self._ones = np.ones(k)
         # Bounded least squares (infeasible wrenches): H = AᵀA + ρ I, tiny ρ for uniqueness.
         self._rho = 1e-9
         self._h = an.T @ an + self._rho * np.eye(k)
         self._facets_n, self._facets_h = self._facets(an) if self._rank == 6 else (np.zeros((0, 6)), np.zeros(0))
+        self._null_dim = 0
         if self._rank == 6:
             self._setup_null_space(an)
+        exact = self._null_dim == 2
+        # ``an`` keeps the memory order numpy gave it (Fortran): BLAS then runs the same kernel for
+        # ``an.T @ wn`` as the numpy code did, so the compiled allocation gives the same floats.
+        self.kernel_settings = (
+            self.scale,
+            self._facets_n,
+            self._facets_h,
+            exact,
+            self._u0 if exact else np.zeros(0),
+            self._u_map if exact else np.zeros((0, 6)),
+            self._cand0 if exact else np.zeros(0),
+            self._cand_map if exact else np.zeros((0, 6)),
+            an,
+            self._h,
+            self._rho * self.fuel_weight,
+        )
+        """The settings of :func:`allocate_wrench` after the wrench, in order."""
 
     @classmethod
     def of(cls, thrusters: Thrusters, fuel_weight: float = 1.0) -> ThrusterAllocator:
@@ -129,11 +346,7 @@ class ThrusterAllocator:
         """
         if not self.full_rank:
             return 0.0
-        p = self._facets_n @ (np.asarray(wrench, float) / self.scale)
-        pos = p > 0
-        if not pos.any():
-            return float("inf")
-        return float(np.min(self._facets_h[pos] / p[pos]))
+        return float(feasible_scale(np.asarray(wrench, float) / self.scale, self._facets_n, self._facets_h))
 
     # ------------------------------------------------------------------ exact (feasible) path
     def _setup_null_space(self, an: Array) -> None:
@@ -199,73 +412,21 @@ class ThrusterAllocator:
             ju.append((u1 - u0).ravel())
         jc_a = np.array(jc).T @ self._pinv  # (2c, 6)
         ju_a = np.array(ju).T @ self._pinv  # (c k, 6)
-        self._n_cand = c0.shape[0]
         self._cand0 = (c0 - self._z0).ravel()  # candidate minus z0 at wn = 0
         self._cand_map = jc_a
         self._u0 = u0.ravel()
         self._u_map = ju_a
 
-    def _exact(self, wn: Array) -> Array | None:
-        """Minimum-fuel u with ``An u = wn``, 0 ≤ u ≤ 1; None if no candidate is feasible."""
-        k = self.n_thrusters
-        u = (self._u0 + self._u_map @ wn).reshape(self._n_cand, k)
-        ok = (u.min(axis=1) >= -_FEAS_TOL) & (u.max(axis=1) <= 1.0 + _FEAS_TOL)
-        if not ok.any():
-            return None
-        dz = (self._cand0 + self._cand_map @ wn).reshape(self._n_cand, 2)
-        d2 = np.where(ok, dz[:, 0] ** 2 + dz[:, 1] ** 2, np.inf)
-        return np.clip(u[int(np.argmin(d2))], 0.0, 1.0)
-
-    # ------------------------------------------------------------------ bounded least squares
-    def _bounded_least_squares(self, wn: Array) -> Array:
-        """Primal active-set solution of min ½||An u - wn||² + ρ(½||u||² + λΣu), 0 ≤ u ≤ 1."""
-        k = self.n_thrusters
-        h = self._h
-        g = self._an.T @ wn - self._rho * self.fuel_weight * self._ones
-        x = np.zeros(k)
-        fixed = np.ones(k, dtype=bool)  # working set: variables held at a bound
-        tol = 1e-12
-        for _ in range(10 * k + 10):
-            free = ~fixed
-            if free.any():
-                p = x.copy()
-                rhs = g[free] - h[np.ix_(free, fixed)] @ x[fixed]
-                p[free] = np.linalg.solve(h[np.ix_(free, free)], rhs)
-                if np.all(p[free] >= -tol) and np.all(p[free] <= 1.0 + tol):
-                    x = np.clip(p, 0.0, 1.0)
-                else:
-                    # step towards p until the first bound is hit
-                    dx = p - x
-                    with np.errstate(divide="ignore", invalid="ignore"):
-                        a_lo = np.where(free & (dx < 0), -x / dx, np.inf)
-                        a_hi = np.where(free & (dx > 0), (1.0 - x) / dx, np.inf)
-                    a_all = np.minimum(a_lo, a_hi)
-                    i = int(np.argmin(a_all))
-                    x = np.clip(x + min(a_all[i], 1.0) * dx, 0.0, 1.0)
-                    x[i] = 0.0 if a_lo[i] <= a_hi[i] else 1.0
-                    fixed[i] = True
-                    continue
-            grad = h @ x - g
-            mult = np.where(x <= 0.5, grad, -grad)  # must be ≥ 0 for the fixed variables
-            mult = np.where(fixed, mult, np.inf)
-            i = int(np.argmin(mult))
-            if mult[i] >= -1e-14:
-                return x
-            fixed[i] = False
-        raise RuntimeError(f"bounded least squares did not converge for normalised wrench {wn}")
-
     # ------------------------------------------------------------------ public entry points
     def allocate_wrench(self, wrench: Array) -> Array:
         """Open rates (k,) in [0, 1] for the body wrench (6,) [force N; torque N m]."""
         w = np.asarray(wrench, dtype=float)
-        if w.shape != (6,) or not np.all(np.isfinite(w)):
+        if w.shape != (6,):
             raise ValueError(f"wrench must be a finite (6,) [force N; torque N m], got {w!r}")
-        wn = w / self.scale
-        if self.full_rank and self._null_dim == 2 and np.max(self._facets_n @ wn - self._facets_h) <= _FEAS_TOL:
-            u = self._exact(wn)
-            if u is not None:
-                return u
-        return self._bounded_least_squares(wn)
+        u, status = allocate_wrench(w, *self.kernel_settings)
+        if status != ALLOCATED:
+            raise_for_status(status, w)
+        return u
 
     def allocate(self, force_body_n: Array, torque_body_nm: Array) -> Array:
         """Open rates (k,) in [0, 1] for a body force (3,) N and torque (3,) N m."""

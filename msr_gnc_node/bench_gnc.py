@@ -1,6 +1,7 @@
-"""Timing of the allocation and of one GNC step (prints figures; not a test).
+"""Timing of the allocation, of one GNC step and of one NAV sample (prints figures; not a test).
 
-Run: ``.venv/bin/python -m msr_gnc_node.bench_gnc [scenario.yaml]``.
+Run: ``.venv/bin/python -m msr_gnc_node.bench_gnc [scenario.yaml]``. Each figure is the best of three
+passes (the first call of a pass, which may load compiled code, is not timed).
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -31,6 +33,19 @@ def _per_call_us(fn: Callable[[np.ndarray], object], args: list, repeat: int = 3
     return best * 1e6
 
 
+def _per_step_us(make: Callable[[], Callable[[Any], object]], inputs: list, repeat: int = 3) -> float:
+    """Mean time per call of a fresh stateful ``make()`` over ``inputs`` in order, best of ``repeat`` passes."""
+    best = np.inf
+    for _ in range(repeat):
+        fn = make()
+        fn(inputs[0])
+        t0 = time.perf_counter()
+        for a in inputs[1:]:
+            fn(a)
+        best = min(best, (time.perf_counter() - t0) / (len(inputs) - 1))
+    return best * 1e6
+
+
 def main() -> None:
     path = sys.argv[1] if len(sys.argv) > 1 else str(Path(__file__).resolve().parents[1] / "scenarios/fault_free.yaml")
     s = load_scenario(path)
@@ -42,25 +57,27 @@ def main() -> None:
     print(f"allocation, approach-size wrenches : {_per_call_us(al.allocate_wrench, small):7.1f} us/call")
     print(f"allocation, random feasible        : {_per_call_us(al.allocate_wrench, inside):7.1f} us/call")
     print(f"allocation, mostly infeasible      : {_per_call_us(al.allocate_wrench, outside):7.1f} us/call")
-    nav, gnc = NavModel.from_scenario(s), Gnc.from_scenario(s)
-    samples = []
+    truths = []
     for k in range(3000):
         t = k * s.time.control_period_s
-        tr = Truth(
-            t_s=t,
-            position_lvlh_m=np.array([-20.0 + 0.02 * t, 0.0, 0.0]),
-            velocity_lvlh_mps=np.array([0.02, 0.0, 0.0]),
-            q_lvlh_body=np.array([0.0, 0.0, 0.0, 1.0]),
-            rate_body_radps=np.zeros(3),
-            q_inertial_lvlh=rotations.from_rotation_vector(np.array([0.0, -8.5e-4 * t, 0.0])),
-            target_position_inertial_m=np.zeros(3),
-            target_velocity_inertial_mps=np.zeros(3),
+        truths.append(
+            Truth(
+                t_s=t,
+                position_lvlh_m=np.array([-20.0 + 0.02 * t, 0.0, 0.0]),
+                velocity_lvlh_mps=np.array([0.02, 0.0, 0.0]),
+                q_lvlh_body=np.array([0.0, 0.0, 0.0, 1.0]),
+                rate_body_radps=np.zeros(3),
+                q_inertial_lvlh=rotations.from_rotation_vector(np.array([0.0, -8.5e-4 * t, 0.0])),
+                target_position_inertial_m=np.zeros(3),
+                target_velocity_inertial_mps=np.zeros(3),
+            )
         )
-        samples.append(nav.sample(tr))
-    t0 = time.perf_counter()
-    for ns in samples:
-        gnc.step(ns)
-    print(f"Gnc.step                           : {(time.perf_counter() - t0) / len(samples) * 1e6:7.1f} us/call")
+    nav = NavModel.from_scenario(s)
+    samples = [nav.sample(tr) for tr in truths]
+    step_us = _per_step_us(lambda: Gnc.from_scenario(s).step, samples)
+    sample_us = _per_step_us(lambda: NavModel.from_scenario(s).sample, truths)
+    print(f"Gnc.step                           : {step_us:7.1f} us/call")
+    print(f"NavModel.sample                    : {sample_us:7.1f} us/call")
 
 
 if __name__ == "__main__":

@@ -20,6 +20,10 @@ Saturation: the wrench the thrusters can deliver is the zonotope ``Z`` of
 priority: if the torque alone is outside it, the torque is scaled down to its boundary and
 the force set to zero; otherwise the force alone is scaled down (exactly, from the facets
 of ``Z``) until the wrench fits. The direction of each vector is kept.
+
+The laws are compiled (:func:`force_lvlh`, :func:`torque_body`, :func:`limit`, :func:`wrench`);
+the GNC step (:mod:`msr_gnc_node.gnc`) calls :func:`wrench` from its own compiled core with the
+settings :class:`Controller` holds (:attr:`Controller.kernel_settings`).
 """
 
 from __future__ import annotations
@@ -30,7 +34,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msr_common import rotations
-from msr_common.cw import cw_natural_acceleration, lvlh_rate_lvlh_radps
+from msr_common.cw import lvlh_rate_lvlh_radps
+from msr_common.jit import njit
 from msr_common.scenario import Control
 
 from .allocation import ThrusterAllocator
@@ -38,11 +43,147 @@ from .allocation import ThrusterAllocator
 Array = NDArray[np.float64]
 
 
+# ---------------------------------------------------------------------------------- compiled cores
+@njit
 def _cross(a: Array, b: Array) -> Array:
-    """Cross product of two (3,) vectors (``np.cross`` costs ~20 µs per call at this size)."""
+    """Cross product of two (3,) vectors."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
+@njit
+def force_lvlh(
+    position: Array,
+    velocity: Array,
+    position_ref: Array,
+    velocity_ref: Array,
+    accel_ref: Array,
+    kp: float,
+    kd: float,
+    mass_kg: float,
+    cw: Array,
+) -> Array:
+    """Commanded force (3,) N, LVLH, from estimates and reference (m, m/s, m/s²).
+
+    ``kp`` = ω_t² (1/s²), ``kd`` = 2 ζ_t ω_t (1/s); ``cw`` (3,) = (2n, -n², 3n²), the coefficients of the
+    unforced CW acceleration of eq. (29) (``msr_common.cw.cw_natural_acceleration``), worked out once in
+    Python so that the floats are CPython's.
+    """
+    f_cw = np.array(
+        [
+            cw[0] * velocity[2],
+            cw[1] * position[1],
+            cw[2] * position[2] - cw[0] * velocity[0],
+        ]
+    )
+    a = accel_ref - kp * (position - position_ref) - kd * (velocity - velocity_ref) - f_cw
+    return mass_kg * a
+
+
+@njit
+def torque_body(
+    q_lvlh_body: Array,
+    rate_rel: Array,
+    q_ref: Array,
+    rate_ref: Array,
+    kp: float,
+    kd: float,
+    inertia: Array,
+    w_lvlh: Array,
+) -> Array:
+    """Commanded torque (3,) N m, body, from the attitude/rate estimates and reference.
+
+    ``kp`` = ω_a² (1/s²), ``kd`` = 2 ζ_a ω_a (1/s), ``inertia`` (3,) kg m², ``w_lvlh`` (3,) rad/s the LVLH
+    rate in LVLH axes.
+    """
+    theta = rotations.error_vector(q_ref, q_lvlh_body)
+    w_lvlh_b = rotations.dcm(q_lvlh_body).T @ w_lvlh
+    alpha = -kp * theta - kd * (rate_rel - rate_ref) - _cross(rate_rel, w_lvlh_b)
+    w = rate_rel + w_lvlh_b
+    return inertia * alpha + _cross(w, inertia * w)
+
+
+@njit
+def limit(
+    force_body: Array,
+    torque_body: Array,
+    full_rank: bool,
+    scale: Array,
+    normals_force: Array,
+    normals_torque: Array,
+    support: Array,
+    applied_scale: Array,
+) -> tuple[Array, Array]:
+    """Scale force (3,) N and torque (3,) N m into the attainable set, torque first.
+
+    ``scale`` (6,) the allocator's normalisation; ``normals_force`` and ``normals_torque`` (F, 3) the force
+    and torque columns of its facet normals, ``support`` (F,) its facet offsets times the margin. Writes
+    (force scale, torque scale) into ``applied_scale`` (2,).
+    """
+    if not full_rank:
+        applied_scale[0], applied_scale[1] = 1.0, 1.0
+        return force_body, torque_body
+    nf = normals_force @ (force_body / scale[:3])
+    nt = normals_torque @ (torque_body / scale[3:])
+    a_t = np.inf
+    for i in range(nt.shape[0]):
+        if nt[i] > 0:
+            a = support[i] / nt[i]
+            if a < a_t:
+                a_t = a
+    if a_t < 1.0:
+        applied_scale[0], applied_scale[1] = 0.0, a_t
+        return np.zeros(3), torque_body * a_t
+    a_f = np.inf
+    for i in range(nf.shape[0]):
+        if nf[i] > 0:
+            a = (support[i] - nt[i]) / nf[i]
+            if a < a_f:
+                a_f = a
+    a_f = a_f if a_f > 0.0 else 0.0
+    a_f = a_f if a_f < 1.0 else 1.0
+    applied_scale[0], applied_scale[1] = a_f, 1.0
+    return force_body * a_f, torque_body
+
+
+@njit
+def wrench(
+    position: Array,
+    velocity: Array,
+    q_lvlh_body: Array,
+    rate_rel: Array,
+    position_ref: Array,
+    velocity_ref: Array,
+    accel_ref: Array,
+    q_ref: Array,
+    rate_ref: Array,
+    kp_t: float,
+    kd_t: float,
+    kp_a: float,
+    kd_a: float,
+    mass_kg: float,
+    inertia: Array,
+    cw: Array,
+    w_lvlh: Array,
+    full_rank: bool,
+    scale: Array,
+    normals_force: Array,
+    normals_torque: Array,
+    support: Array,
+    applied_scale: Array,
+) -> tuple[Array, Array]:
+    """Saturation-limited body force (3,) N and torque (3,) N m for the current estimates (see the module notes).
+
+    Estimates: LVLH position m and velocity m/s, ``q_lvlh_body`` (4,), body rate relative to LVLH rad/s; the
+    references likewise (and the reference acceleration m/s²); settings as :func:`force_lvlh`,
+    :func:`torque_body` and :func:`limit`.
+    """
+    f_lvlh = force_lvlh(position, velocity, position_ref, velocity_ref, accel_ref, kp_t, kd_t, mass_kg, cw)
+    f_body = rotations.dcm(q_lvlh_body).T @ f_lvlh
+    tau = torque_body(q_lvlh_body, rate_rel, q_ref, rate_ref, kp_a, kd_a, inertia, w_lvlh)
+    return limit(f_body, tau, full_rank, scale, normals_force, normals_torque, support, applied_scale)
+
+
+# ---------------------------------------------------------------------------------- controller
 class Controller:
     """Translation and attitude PD with CW feedforward and torque-priority saturation.
 
@@ -79,52 +220,52 @@ class Controller:
         self.allocator = allocator
         self.margin = float(margin)
         self._w_lvlh = lvlh_rate_lvlh_radps(n)
-        self.last_scale = (1.0, 1.0)
+        self._cw = np.array([2.0 * self.n, -(self.n**2), 3.0 * self.n**2])
+        al = allocator
+        self.applied_scale = np.ones(2)
+        """(2,) (force scale, torque scale) applied by the last :func:`limit` (written in place)."""
+        normals = al.facet_normals  # split into contiguous halves: the compiled products need contiguous arrays
+        self._limit_settings = (
+            al.full_rank,
+            al.scale,
+            np.ascontiguousarray(normals[:, :3]),
+            np.ascontiguousarray(normals[:, 3:]),
+            self.margin * al.facet_offsets,
+            self.applied_scale,
+        )
+        self.kernel_settings = (
+            self.kp_t,
+            self.kd_t,
+            self.kp_a,
+            self.kd_a,
+            self.mass_kg,
+            self.inertia,
+            self._cw,
+            self._w_lvlh,
+            *self._limit_settings,
+        )
+        """The settings and state arguments of :func:`wrench` after the estimates and references, in order."""
+
+    @property
+    def last_scale(self) -> tuple[float, float]:
         """(force scale, torque scale) applied by the last :meth:`limit`."""
+        return float(self.applied_scale[0]), float(self.applied_scale[1])
 
     def force_lvlh(
         self, position: Array, velocity: Array, position_ref: Array, velocity_ref: Array, accel_ref: Array
     ) -> Array:
         """Commanded force (3,) N, LVLH, from estimates and reference (m, m/s, m/s²)."""
-        a = (
-            accel_ref
-            - self.kp_t * (position - position_ref)
-            - self.kd_t * (velocity - velocity_ref)
-            - cw_natural_acceleration(self.n, position, velocity)
+        return force_lvlh(
+            position, velocity, position_ref, velocity_ref, accel_ref, self.kp_t, self.kd_t, self.mass_kg, self._cw
         )
-        return self.mass_kg * a
 
     def torque_body(self, q_lvlh_body: Array, rate_rel: Array, q_ref: Array, rate_ref: Array) -> Array:
         """Commanded torque (3,) N m, body, from the attitude/rate estimates and reference."""
-        theta = rotations.error_vector(q_ref, q_lvlh_body)
-        w_lvlh_b = rotations.dcm(q_lvlh_body).T @ self._w_lvlh
-        alpha = -self.kp_a * theta - self.kd_a * (rate_rel - rate_ref) - _cross(rate_rel, w_lvlh_b)
-        w = rate_rel + w_lvlh_b
-        return self.inertia * alpha + _cross(w, self.inertia * w)
+        return torque_body(q_lvlh_body, rate_rel, q_ref, rate_ref, self.kp_a, self.kd_a, self.inertia, self._w_lvlh)
 
     def limit(self, force_body: Array, torque_body: Array) -> tuple[Array, Array]:
         """Scale force (3,) N and torque (3,) N m into the attainable set, torque first."""
-        al = self.allocator
-        if not al.full_rank:
-            self.last_scale = (1.0, 1.0)
-            return force_body, torque_body
-        s = al.scale
-        fn = force_body / s[:3]
-        tn = torque_body / s[3:]
-        nf = al.facet_normals[:, :3] @ fn
-        nt = al.facet_normals[:, 3:] @ tn
-        h = self.margin * al.facet_offsets
-        pos_t = nt > 0
-        a_t = float(np.min(h[pos_t] / nt[pos_t])) if pos_t.any() else np.inf
-        if a_t < 1.0:
-            self.last_scale = (0.0, a_t)
-            return np.zeros(3), torque_body * a_t
-        room = h - nt
-        pos_f = nf > 0
-        a_f = float(np.min(room[pos_f] / nf[pos_f])) if pos_f.any() else np.inf
-        a_f = min(1.0, max(0.0, a_f))
-        self.last_scale = (a_f, 1.0)
-        return force_body * a_f, torque_body
+        return limit(force_body, torque_body, *self._limit_settings)
 
     def wrench(
         self,
@@ -136,7 +277,4 @@ class Controller:
         attitude_reference: tuple[Array, Array],
     ) -> tuple[Array, Array]:
         """Saturation-limited body force (3,) N and torque (3,) N m for the current estimates."""
-        f_lvlh = self.force_lvlh(position, velocity, *reference)
-        f_body = rotations.dcm(q_lvlh_body).T @ f_lvlh
-        tau = self.torque_body(q_lvlh_body, rate_rel, *attitude_reference)
-        return self.limit(f_body, tau)
+        return wrench(position, velocity, q_lvlh_body, rate_rel, *reference, *attitude_reference, *self.kernel_settings)

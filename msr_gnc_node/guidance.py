@@ -11,6 +11,10 @@ and the capture time is ``T = ln(v_far / v_near) / k`` (``T = D / v`` when the s
 equal). After ``T`` the reference holds at the capture point with zero velocity.
 The attitude reference is the LVLH-aligned attitude (``q_lvlh_body = identity``) with zero
 rate relative to LVLH.
+
+The profile is evaluated by the compiled :func:`arc`, :func:`reference` and
+:func:`attitude_reference`, which the GNC step (:mod:`msr_gnc_node.gnc`) calls from its own
+compiled core; :class:`ApproachGuidance` holds their settings.
 """
 
 from __future__ import annotations
@@ -20,11 +24,52 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from msr_common.jit import njit
 from msr_common.scenario import Guidance
 
 Array = NDArray[np.float64]
 
-IDENTITY_QUATERNION = np.array([0.0, 0.0, 0.0, 1.0])
+
+@njit
+def arc(
+    t_s: float, start_time_s: float, capture_time_s: float, distance_m: float, v_far: float, k: float
+) -> tuple[float, float, float]:
+    """Distance travelled s (m), speed ṡ (m/s) and its rate s̈ (m/s²) at sim time ``t_s`` (see the module notes)."""
+    tau = t_s - start_time_s
+    if tau <= 0:
+        return 0.0, v_far, -k * v_far
+    if t_s >= capture_time_s:
+        return distance_m, 0.0, 0.0
+    kt = k * tau
+    # s = v_far * tau * (1 - e^{-kt}) / (kt), written with expm1 to stay exact as k -> 0
+    s = v_far * tau * (-math.expm1(-kt) / kt if abs(kt) > 1e-12 else 1.0 - 0.5 * kt)
+    e = math.exp(-kt)
+    return (distance_m if distance_m < s else s), v_far * e, -k * v_far * e
+
+
+@njit
+def reference(
+    t_s: float,
+    start_position: Array,
+    axis: Array,
+    start_time_s: float,
+    capture_time_s: float,
+    distance_m: float,
+    v_far: float,
+    k: float,
+) -> tuple[Array, Array, Array]:
+    """Reference position (3,) m, velocity (3,) m/s and acceleration (3,) m/s², LVLH, at ``t_s``.
+
+    ``start_position`` (3,) m and the unit ``axis`` (3,), LVLH; the other settings as :func:`arc`.
+    """
+    s, ds, dds = arc(t_s, start_time_s, capture_time_s, distance_m, v_far, k)
+    return start_position + s * axis, ds * axis, dds * axis
+
+
+@njit
+def attitude_reference(t_s: float) -> tuple[Array, Array]:
+    """Reference ``q_lvlh_body`` (4,) and body rate relative to LVLH (3,) rad/s: LVLH-aligned at every ``t_s``."""
+    return np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3)
 
 
 class ApproachGuidance:
@@ -88,16 +133,7 @@ class ApproachGuidance:
 
     def arc(self, t_s: float) -> tuple[float, float, float]:
         """Distance travelled s (m), speed ṡ (m/s) and its rate s̈ (m/s²) at sim time ``t_s``."""
-        tau = t_s - self.start_time_s
-        if tau <= 0:
-            return 0.0, self.v_far, -self.k * self.v_far
-        if t_s >= self.capture_time_s:
-            return self.distance_m, 0.0, 0.0
-        kt = self.k * tau
-        # s = v_far * tau * (1 - e^{-kt}) / (kt), written with expm1 to stay exact as k -> 0
-        s = self.v_far * tau * (-math.expm1(-kt) / kt if abs(kt) > 1e-12 else 1.0 - 0.5 * kt)
-        e = math.exp(-kt)
-        return min(s, self.distance_m), self.v_far * e, -self.k * self.v_far * e
+        return arc(float(t_s), self.start_time_s, self.capture_time_s, self.distance_m, self.v_far, self.k)
 
     def reference(self, t_s: float) -> tuple[Array, Array, Array]:
         """Reference position (3,) m, velocity (3,) m/s and acceleration (3,) m/s², LVLH, at ``t_s``.
@@ -106,11 +142,18 @@ class ApproachGuidance:
         (a constant-velocity extrapolation backwards is not useful for a chaser that is
         handed over at the start).
         """
-        s, ds, dds = self.arc(t_s)
-        return self.start_position + s * self.axis, ds * self.axis, dds * self.axis
+        return reference(
+            float(t_s),
+            self.start_position,
+            self.axis,
+            self.start_time_s,
+            self.capture_time_s,
+            self.distance_m,
+            self.v_far,
+            self.k,
+        )
 
     @staticmethod
     def attitude_reference(t_s: float) -> tuple[Array, Array]:
         """Reference ``q_lvlh_body`` (4,) and body rate relative to LVLH (3,) rad/s: LVLH-aligned."""
-        del t_s
-        return IDENTITY_QUATERNION.copy(), np.zeros(3)
+        return attitude_reference(float(t_s))

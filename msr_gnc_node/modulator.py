@@ -28,6 +28,10 @@ not depend on which thrusters fire.
 
 Random streams: ``gnc.modulator.delay`` (one normal per period) and
 ``gnc.modulator.rise_time`` (8 uniforms per period).
+
+The arithmetic is compiled (:func:`on_times`, :func:`delay_next`, :func:`modulate`); the classes
+draw the random numbers and hold the state arrays (carried errors, delay sequence) that these
+kernels, and the GNC step's compiled core (:mod:`msr_gnc_node.gnc`), update in place.
 """
 
 from __future__ import annotations
@@ -37,6 +41,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from msr_common.compiled_math import clip
+from msr_common.jit import njit
 from msr_common.random_streams import stream
 from msr_common.samples import CommandSample
 from msr_common.scenario import Thrusters
@@ -45,7 +51,101 @@ Array = NDArray[np.float64]
 
 _CLIP_SIGMA = 6.0
 
+MODULATED = 0
+"""Status of :func:`on_times` and :func:`modulate`: on-times computed."""
+RATES_NOT_FINITE = 1
+"""Status: the open rates hold inf or NaN."""
+RATES_OUT_OF_RANGE = 2
+"""Status: an open rate is outside [0, 1]."""
 
+
+def raise_for_status(status: int, open_rates: Array) -> None:
+    """Raise the error an :func:`on_times` status other than :data:`MODULATED` stands for."""
+    if status == RATES_NOT_FINITE:
+        raise ValueError(f"open_rates must be a finite ({len(open_rates)},) array, got {open_rates!r}")
+    if status == RATES_OUT_OF_RANGE:
+        raise ValueError(f"open_rates must lie in [0, 1], got {open_rates!r}")
+
+
+# ---------------------------------------------------------------------------------- compiled cores
+@njit
+def on_times(open_rates: Array, carry: Array, ts: float, min_on_time_s: float) -> tuple[Array, int]:
+    """Quantised on-times (k,) s for open rates (k,) in [0, 1] (the sigma-delta rule of the module notes),
+    and a status (:data:`MODULATED`, :data:`RATES_NOT_FINITE`, :data:`RATES_OUT_OF_RANGE`).
+
+    ``carry`` (k,) s, the error carried per thruster, is updated in place (left alone on a refusal);
+    ``ts`` the period and ``min_on_time_s`` t_min, s.
+    """
+    n = open_rates.shape[0]
+    for i in range(n):
+        if not np.isfinite(open_rates[i]):
+            return np.zeros(n), RATES_NOT_FINITE
+    if open_rates.min() < -1e-12 or open_rates.max() > 1.0 + 1e-12:
+        return np.zeros(n), RATES_OUT_OF_RANGE
+    t_min = min_on_time_s
+    on = np.empty(n)
+    for i in range(n):
+        d = clip(open_rates[i], 0.0, 1.0) * ts + carry[i]
+        if t_min <= 0:
+            on[i] = clip(d, 0.0, ts)
+        elif d >= t_min:
+            on[i] = d if d < ts else ts
+        elif d >= 0.5 * t_min:
+            on[i] = t_min
+        else:
+            on[i] = 0.0
+        carry[i] = d - on[i]
+    return on, MODULATED
+
+
+@njit
+def delay_next(state: Array, xi: float, phi: float, sq: float, nominal_s: float, bound_s: float) -> float:
+    """Delay τ (s) of the next period from its standard normal draw ``xi`` (eq. 7, see the module notes).
+
+    ``state`` (2,): the Gauss-Markov value of the previous period, and 1.0 once there is one (0.0 before
+    the first draw, which starts the sequence at its stationary N(0, 1)); updated in place. ``phi`` and
+    ``sq`` = sqrt(1 - φ²) the AR(1) coefficients, ``nominal_s`` τ0 and ``bound_s`` δ̄, s.
+    """
+    x = xi if state[1] == 0.0 else phi * state[0] + sq * xi
+    state[0], state[1] = x, 1.0
+    x = -_CLIP_SIGMA if -_CLIP_SIGMA > x else x
+    x = _CLIP_SIGMA if _CLIP_SIGMA < x else x
+    return nominal_s + bound_s * math.tanh(x)
+
+
+@njit
+def modulate(
+    open_rates: Array,
+    rise_noise: Array,
+    xi: float,
+    carry: Array,
+    ts: float,
+    min_on_time_s: float,
+    rise_time_s: float,
+    delay_state: Array,
+    phi: float,
+    sq: float,
+    nominal_s: float,
+    bound_s: float,
+) -> tuple[Array, Array, float, int]:
+    """One period: clipped open rates (k,), on-times (k,) s, delay τ s and the status of :func:`on_times`.
+
+    ``rise_noise`` (k,) s, the uniform draws of the rise-time variations, becomes the rise times (in
+    place); ``xi`` is the normal draw of the delay. State and settings as :func:`on_times` (``carry``,
+    ``ts``, ``min_on_time_s``), the nominal rise time ``rise_time_s`` s, and as :func:`delay_next`.
+    """
+    on, status = on_times(open_rates, carry, ts, min_on_time_s)
+    if status != MODULATED:
+        return open_rates.copy(), on, np.nan, status
+    delay = delay_next(delay_state, xi, phi, sq, nominal_s, bound_s)
+    clipped = np.empty(open_rates.shape[0])
+    for i in range(open_rates.shape[0]):
+        rise_noise[i] = rise_time_s + rise_noise[i]
+        clipped[i] = clip(open_rates[i], 0.0, 1.0)
+    return clipped, on, delay, status
+
+
+# ---------------------------------------------------------------------------------- classes
 class BoundedDelay:
     """Seeded band-limited delay ``τ(t_k) = τ0 + δ(t_k)``, ``|δ| < δ̄`` (see the module notes).
 
@@ -73,16 +173,19 @@ class BoundedDelay:
         self.nominal_s = float(nominal_s)
         self.bound_s = float(variation_bound_s)
         self.phi = math.exp(-ts / correlation_time_s)
-        self._sq = math.sqrt(1.0 - self.phi**2)
+        self.sq = math.sqrt(1.0 - self.phi**2)
+        """sqrt(1 - φ²), the weight of each new draw."""
         self._rng = rng
-        self._x: float | None = None
+        self.state = np.zeros(2)
+        """(2,) state of :func:`delay_next` (written in place)."""
+
+    def draw(self) -> float:
+        """The standard normal draw of the next period (advances the stream)."""
+        return float(self._rng.standard_normal())
 
     def next(self) -> float:
         """Delay τ (s) of the next period."""
-        xi = float(self._rng.standard_normal())
-        self._x = xi if self._x is None else self.phi * self._x + self._sq * xi
-        x = min(max(self._x, -_CLIP_SIGMA), _CLIP_SIGMA)
-        return self.nominal_s + self.bound_s * math.tanh(x)
+        return delay_next(self.state, self.draw(), self.phi, self.sq, self.nominal_s, self.bound_s)
 
 
 class PulseModulator:
@@ -110,36 +213,54 @@ class PulseModulator:
             stream(seed, "gnc.modulator.delay"),
         )
         self._rng_rise = stream(seed, "gnc.modulator.rise_time")
-        self._carry = np.zeros(self.n_thrusters)
+        self.carry = np.zeros(self.n_thrusters)
+        """(k,) s, error carried per thruster to the next period (written in place)."""
+        d = self.delay
+        self.kernel_settings = (
+            self.carry,
+            self.ts,
+            self.min_on_time_s,
+            self.rise_time_s,
+            d.state,
+            d.phi,
+            d.sq,
+            d.nominal_s,
+            d.bound_s,
+        )
+        """The state and settings arguments of :func:`modulate` after the draws, in order."""
+
+    def draw_rise_noise(self) -> Array:
+        """The rise-time variations (k,) s of the next period, uniform in ± the uncertainty (advances the stream)."""
+        a = self.rise_time_uncertainty_s
+        return self._rng_rise.uniform(-a, a, self.n_thrusters)
+
+    def _rates(self, open_rates: Array) -> Array:
+        u = np.asarray(open_rates, dtype=float)
+        if u.shape != (self.n_thrusters,):
+            raise ValueError(f"open_rates must be a finite ({self.n_thrusters},) array, got {u!r}")
+        return u
 
     def on_times(self, open_rates: Array) -> Array:
         """Quantised on-times (k,) s for open rates (k,) in [0, 1]; updates the carried error."""
-        u = np.asarray(open_rates, dtype=float)
-        if u.shape != (self.n_thrusters,) or not np.all(np.isfinite(u)):
-            raise ValueError(f"open_rates must be a finite ({self.n_thrusters},) array, got {u!r}")
-        if u.min() < -1e-12 or u.max() > 1.0 + 1e-12:
-            raise ValueError(f"open_rates must lie in [0, 1], got {u!r}")
-        d = np.clip(u, 0.0, 1.0) * self.ts + self._carry
-        t_min = self.min_on_time_s
-        on = np.where(d >= t_min, np.minimum(d, self.ts), np.where(d >= 0.5 * t_min, t_min, 0.0))
-        if t_min <= 0:
-            on = np.clip(d, 0.0, self.ts)
-        self._carry = d - on
+        u = self._rates(open_rates)
+        on, status = on_times(u, self.carry, self.ts, self.min_on_time_s)
+        if status != MODULATED:
+            raise_for_status(status, u)
         return on
 
     def command(self, t_s: float, open_rates: Array, force_body_n: Array, torque_body_nm: Array) -> CommandSample:
         """CommandSample for the period starting at ``t_s``; advances the delay and rise-time streams."""
-        on = self.on_times(open_rates)
-        delay = self.delay.next()
-        r = self.rise_time_s + self._rng_rise.uniform(
-            -self.rise_time_uncertainty_s, self.rise_time_uncertainty_s, self.n_thrusters
-        )
+        u = self._rates(open_rates)
+        xi, rise = self.delay.draw(), self.draw_rise_noise()
+        clipped, on, delay, status = modulate(u, rise, xi, *self.kernel_settings)
+        if status != MODULATED:
+            raise_for_status(status, u)
         return CommandSample(
             t_s=float(t_s),
-            open_rates=np.clip(np.asarray(open_rates, float), 0.0, 1.0),
+            open_rates=clipped,
             on_times_s=on,
             delay_s=delay,
-            rise_times_s=r,
+            rise_times_s=rise,
             force_body_n=np.asarray(force_body_n, float).copy(),
             torque_body_nm=np.asarray(torque_body_nm, float).copy(),
         )

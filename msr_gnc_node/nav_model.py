@@ -16,21 +16,58 @@ Measurement models (paper eq. 28 and section 3.3, uniform noise per industrial s
 
 Random streams (``msr_common.random_streams.stream``): ``nav.lidar``, ``nav.q_chaser``,
 ``nav.q_target``; one draw of 3 numbers per stream per valid sample.
+
+The measurement arithmetic is compiled (:func:`measure`); :class:`NavModel` draws the noise and
+holds the latency FIFO.
 """
 
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import replace
 
 import numpy as np
+from numpy.typing import NDArray
 
 from msr_common import rotations
+from msr_common.compiled_math import norm
+from msr_common.jit import njit
 from msr_common.random_streams import stream
 from msr_common.samples import NavSample, Truth
 from msr_common.scenario import Scenario
 
+Array = NDArray[np.float64]
+
 _IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
+
+
+@njit
+def measure(
+    position_lvlh_m: Array,
+    q_inertial_lvlh: Array,
+    q_lvlh_body: Array,
+    lidar_noise_m: Array,
+    chaser_noise_rad: Array,
+    target_noise_rad: Array,
+    out: Array,
+) -> bool:
+    """Noisy measurements of one truth (eq. 28) into ``out`` (11,): LIDAR ``y_m`` (3,) m, ``Q_chs``, ``Q_tgt`` (4,).
+
+    Truth: LVLH position (3,) m, ``q_inertial_lvlh`` (4,), ``q_lvlh_body`` (4,). Noise draws (3,): LIDAR m
+    (LVLH), chaser and target small rotation vectors rad (body and LVLH axes). Returns False (``out`` then
+    meaningless) if the position or ``q_lvlh_body`` is not finite.
+    """
+    finite = True
+    for i in range(3):
+        finite = finite and np.isfinite(position_lvlh_m[i])
+    for i in range(4):
+        finite = finite and np.isfinite(q_lvlh_body[i])
+    q_ib = rotations.multiply(q_inertial_lvlh, q_lvlh_body)
+    q_chaser = rotations.multiply(q_ib, rotations.from_rotation_vector(chaser_noise_rad))
+    q_target = rotations.multiply(q_inertial_lvlh, rotations.from_rotation_vector(target_noise_rad))
+    out[0:3] = -position_lvlh_m + lidar_noise_m
+    out[3:7] = q_chaser / norm(q_chaser)
+    out[7:11] = q_target / norm(q_target)
+    return finite
 
 
 class NavModel:
@@ -55,7 +92,8 @@ class NavModel:
         self._rng_lidar = stream(seed, "nav.lidar")
         self._rng_q_chaser = stream(seed, "nav.q_chaser")
         self._rng_q_target = stream(seed, "nav.q_target")
-        self._fifo: deque[NavSample] = deque()
+        self._fifo: deque[tuple[float, Array, Array, Array]] = deque()
+        """Measurements waiting for their publication: (measurement time s, y_m, Q_chs, Q_tgt)."""
         self._last_t: float | None = None
 
     @classmethod
@@ -70,19 +108,24 @@ class NavModel:
             s.seed if seed is None else seed,
         )
 
-    def _rotation_noise(self, rng: np.random.Generator) -> np.ndarray:
-        h = self.quaternion_noise_rad
-        return rotations.from_rotation_vector(rng.uniform(-h, h, 3))
+    def _measure(self, truth: Truth) -> tuple[Array, Array, Array, bool]:
+        h, hq = self.lidar_noise_m, self.quaternion_noise_rad
+        out = np.empty(11)  # one fresh buffer per sample: the three outputs are views of it
+        finite = measure(
+            truth.position_lvlh_m,
+            truth.q_inertial_lvlh,
+            truth.q_lvlh_body,
+            self._rng_lidar.uniform(-h, h, 3),
+            self._rng_q_chaser.uniform(-hq, hq, 3),
+            self._rng_q_target.uniform(-hq, hq, 3),
+            out,
+        )
+        return out[0:3], out[3:7], out[7:11], finite
 
-    def measure(self, truth: Truth) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def measure(self, truth: Truth) -> tuple[Array, Array, Array]:
         """Noisy measurements of one truth: LIDAR ``y_m`` (3,) m, ``Q_chs`` (4,), ``Q_tgt`` (4,)."""
-        h = self.lidar_noise_m
-        y_m = -np.asarray(truth.position_lvlh_m, float) + self._rng_lidar.uniform(-h, h, 3)
-        q_il = np.asarray(truth.q_inertial_lvlh, float)
-        q_ib = rotations.multiply(q_il, np.asarray(truth.q_lvlh_body, float))
-        q_chaser = rotations.multiply(q_ib, self._rotation_noise(self._rng_q_chaser))
-        q_target = rotations.multiply(q_il, self._rotation_noise(self._rng_q_target))
-        return y_m, q_chaser / np.linalg.norm(q_chaser), q_target / np.linalg.norm(q_target)
+        y_m, q_chaser, q_target, _ = self._measure(truth)
+        return y_m, q_chaser, q_target
 
     def placeholder(self, t_s: float) -> NavSample:
         """The invalid sample published at ``t_s`` while no measurement is old enough yet."""
@@ -95,6 +138,17 @@ class NavModel:
             valid=False,
         )
 
+    def _measured(self, truth: Truth) -> tuple[float, Array, Array, Array]:
+        """(measurement time, y_m, Q_chs, Q_tgt) of ``truth``; checks it as :meth:`ahead` says."""
+        t = float(truth.t_s)
+        if self._last_t is not None and not t > self._last_t:
+            raise ValueError(f"truth.t_s={t} does not follow the previous sample at t={self._last_t}")
+        y_m, q_chaser, q_target, finite = self._measure(truth)
+        if not finite:
+            raise ValueError(f"truth at t={t} holds non-finite position or attitude")
+        self._last_t = t
+        return t, y_m, q_chaser, q_target
+
     def ahead(self, truth: Truth) -> NavSample:
         """The NAV solution measuring ``truth``, to be published ``latency_s`` later.
 
@@ -105,23 +159,10 @@ class NavModel:
         Raises
         ------
         ValueError : if ``truth.t_s`` does not increase from one call to the next, or the
-            truth holds non-finite values.
+            truth holds non-finite values (its noise is drawn all the same).
         """
-        t = float(truth.t_s)
-        if self._last_t is not None and not t > self._last_t:
-            raise ValueError(f"truth.t_s={t} does not follow the previous sample at t={self._last_t}")
-        if not (np.all(np.isfinite(truth.position_lvlh_m)) and np.all(np.isfinite(truth.q_lvlh_body))):
-            raise ValueError(f"truth at t={t} holds non-finite position or attitude")
-        self._last_t = t
-        y_m, q_chaser, q_target = self.measure(truth)
-        return NavSample(
-            t_s=t + self.latency_s,
-            measurement_t_s=t,
-            lidar_position_m=y_m,
-            q_chaser=q_chaser,
-            q_target=q_target,
-            valid=True,
-        )
+        t, y_m, q_chaser, q_target = self._measured(truth)
+        return NavSample(t + self.latency_s, t, y_m, q_chaser, q_target, True)
 
     def sample(self, truth: Truth) -> NavSample:
         """NAV solution published at ``truth.t_s``, measured ``latency_steps`` periods earlier.
@@ -130,7 +171,8 @@ class NavModel:
         ------
         ValueError : as :meth:`ahead`.
         """
-        self._fifo.append(self.ahead(truth))
+        self._fifo.append(self._measured(truth))
         if len(self._fifo) <= self.latency_steps:
             return self.placeholder(float(truth.t_s))
-        return replace(self._fifo.popleft(), t_s=float(truth.t_s))
+        t_m, y_m, q_chaser, q_target = self._fifo.popleft()
+        return NavSample(float(truth.t_s), t_m, y_m, q_chaser, q_target, True)

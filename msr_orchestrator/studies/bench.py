@@ -5,9 +5,12 @@
   QoS, executor and lockstep, no computation);
 - the in-process fast path's real-time factor against the graph's;
 - the FDI per-sample time and the NAV-to-FDI latency in the graph paced at ``--speed``;
-- campaign throughput (runs per minute) with 1 and 2 workers;
+- campaign throughput (runs of 1400 s per minute) with 1 and 2 workers;
 - recording: bytes per sim second and messages per wall second written, and the bag's size
-  without and with zstd chunk compression.
+  without and with zstd chunk compression;
+- compilation of the cores: once with an empty numba cache (a fresh clone), and per process afterwards.
+
+Each figure has its target (issue 10) beside it.
 
 Figures, not a pass/fail test: the machine is shared and noisy. ``--only`` picks some of them.
 """
@@ -27,10 +30,11 @@ from msr_common.lifecycle import RunInterruptedError, interruptible
 from msr_common.scenario import ScenarioError, load_scenario
 from msr_orchestrator.studies import bench_measures as m
 
-PARTS = ("graph", "fast", "fdi", "campaign", "recording")
+PARTS = ("graph", "fast", "fdi", "campaign", "recording", "compile")
 FDI_OVERRIDES = ["time.duration_s=300", "fault.onset_s=200"]
 """The paced FDI timing flies 300 s (thruster 1 stuck open at 200 s): 3001 samples."""
-CAMPAIGN_DURATION_S = 300.0
+CAMPAIGN_DURATION_S = 1400.0
+"""The reference approach's length: the campaign target is in runs of 1400 s."""
 
 
 def measure(args: Any, work: Path) -> dict[str, Any]:
@@ -65,52 +69,59 @@ def measure(args: Any, work: Path) -> dict[str, Any]:
     if "recording" in parts:
         g = out["graph"]
         out["recording"] = m.recording_figures(Path(g["bag"]), g["sim_s"], g["stepping_wall_s"])
+    if "compile" in parts:
+        out["compile"] = m.compilation(work)
     return out
 
 
 def table(r: dict[str, Any]) -> list[str]:
     """The figures as a markdown table: figure, value, the reference measured in the same run, ratio."""
-    rows = ["| figure | value | reference, same run | ratio |", "|---|---|---|---|"]
+    rows = ["| figure | value | reference, same run | ratio | target |", "|---|---|---|---|---|"]
     g, b = r.get("graph"), r.get("bare_chain")
     if g is not None and b is not None:
         rows.append(
             f"| node graph, `--speed max`: real-time factor ({g['ms_per_step']:.2f} ms per step) | {g['rtf']:.1f} "
             f"| bare message chain {b['rtf']:.1f} ({b['ms_per_step']:.2f} ms per step) | "
-            f"bare / graph = {b['rtf'] / g['rtf']:.2f} |"
+            f"bare / graph = {b['rtf'] / g['rtf']:.2f} | ≥ 100, bare / graph ≤ 1.5 |"
         )
     if (f := r.get("fast_path")) is not None and g is not None:
         rows.append(
             f"| in-process fast path, one core: real-time factor | {f['rtf']:.0f} | node graph {g['rtf']:.1f} "
-            f"| fast / graph = {f['rtf'] / g['rtf']:.1f} |"
+            f"| fast / graph = {f['rtf'] / g['rtf']:.1f} | ≥ 2000 |"
         )
-        rows.append("| batched runner (many runs as arrays) | not implemented | | |")
     if (d := r.get("fdi")) is not None:
         rows.append(
             f"| FDI per-sample time (`Fdi.step`, message, publish), paced {d['speed']:g}x, p50 / p99 "
             f"| {d['callback_p50_us']:.0f} / {d['callback_p99_us']:.0f} µs "
-            f"| `Fdi.step` alone in the node {d['core_p50_us']:.0f} / {d['core_p99_us']:.0f} µs | |"
+            f"| `Fdi.step` alone in the node {d['core_p50_us']:.0f} / {d['core_p99_us']:.0f} µs | | p99 ≤ 200 µs |"
         )
         rows.append(
             f"| NAV publish → FDI status publish latency, p50 / p99 "
-            f"| {d['latency_p50_us']:.0f} / {d['latency_p99_us']:.0f} µs | aim: p99 ≤ 5000 µs | |"
+            f"| {d['latency_p50_us']:.0f} / {d['latency_p99_us']:.0f} µs | | | p99 ≤ 5000 µs |"
         )
     if (c := r.get("campaign")) is not None:
         one, two = c
         rows.append(
             f"| campaign throughput, 2 workers ({two['runs']} runs of {CAMPAIGN_DURATION_S:g} s) "
             f"| {two['runs_per_min']:.1f} runs/min | 1 worker {one['runs_per_min']:.1f} runs/min "
-            f"| {two['runs_per_min'] / one['runs_per_min']:.2f} |"
+            f"| {two['runs_per_min'] / one['runs_per_min']:.2f} | ≥ 300 runs/min |"
         )
     if (w := r.get("recording")) is not None and g is not None:
-        rows.append(f"| recording: bytes per sim second | {w['bytes_per_sim_s'] / 1e3:.1f} kB | | |")
+        rows.append(f"| recording: bytes per sim second | {w['bytes_per_sim_s'] / 1e3:.1f} kB | | | |")
         rows.append(
             f"| recording: messages written per wall second | {w['messages_per_wall_s']:.0f} "
-            f"| {w['messages']} messages in {g['stepping_wall_s']:.1f} s | |"
+            f"| {w['messages']} messages in {g['stepping_wall_s']:.1f} s | | |"
         )
         rows.append(
             f"| bag of the run ({g['sim_s']:.0f} s of sim time), zstd chunks | {w['zstd_bytes'] / 1e6:.2f} MB "
-            f"| no compression {w['bytes'] / 1e6:.2f} MB | {w['zstd_ratio']:.2f} |"
+            f"| no compression {w['bytes'] / 1e6:.2f} MB | {w['zstd_ratio']:.2f} | |"
         )
+    if (c := r.get("compile")) is not None:
+        rows.append(
+            f"| compiling the cores, empty cache (fresh clone) | {c['compile_s']:.1f} s "
+            f"| the same short flight compiled: {c['warm_flight_s']:.2f} s; imports {c['import_s']:.1f} s | | ≤ 60 s |"
+        )
+        rows.append(f"| loading the compiled cores, per process afterwards | {c['load_s']:.2f} s | | | ≤ 2 s |")
     return rows
 
 

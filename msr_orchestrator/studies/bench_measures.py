@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -126,6 +129,33 @@ def campaign_throughput(
     if code != 0:
         raise RuntimeError(f"benchmark campaign with {workers} workers exited {code}")
     return {"workers": workers, "runs": runs, "wall_s": wall, "runs_per_min": 60.0 * runs / wall}
+
+
+_TIMED_WARM_UP = (
+    "import time; t0 = time.perf_counter(); from msr_orchestrator.warm_up import warm_up; "
+    "t1 = time.perf_counter(); first = warm_up(); again = warm_up(); print(t1 - t0, first, again)"
+)
+
+
+def compilation(work: Path) -> dict[str, float]:
+    """What compiling the cores costs: a fresh process running :func:`msr_orchestrator.warm_up.warm_up` twice,
+    first with an empty numba cache (as on a fresh clone), then another with the cache the first one wrote
+    (as every later process: a node, a test, a campaign worker on another machine).
+
+    In each process the first call minus the second (the same short flight, every core then in memory) is
+    the cost of compiling, or of loading the cached machine code, s; ``import_s`` is the imports before it.
+    """
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(work / "numba-cache")}
+    out: dict[str, float] = {}
+    for name in ("compile_s", "load_s"):
+        done = subprocess.run(
+            [sys.executable, "-c", _TIMED_WARM_UP], env=env, capture_output=True, text=True, check=True
+        )
+        imports, first, again = (float(x) for x in done.stdout.split())
+        out[name] = first - again
+        out["import_s"] = imports
+        out["warm_flight_s"] = again
+    return out
 
 
 def rewrite_bag(src_mcap: Path, dst_folder: Path, compression: str) -> Path:

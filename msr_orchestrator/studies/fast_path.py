@@ -87,13 +87,10 @@ def fly(scenario: Scenario) -> Flight:
     att = np.empty(n + 1)
     navs: list[NavSample] = []
     commands: list[CommandSample] = []
-    zero3 = np.zeros(3)
     for k in range(n + 1):
         truth: Truth = replace(world.truth(), t_s=wire.to_s(k * period_ns))
-        nav = nav_model.sample(truth)
-        nav = replace(nav, t_s=wire.through_stamp(nav.t_s), measurement_t_s=wire.through_stamp(nav.measurement_t_s))
-        cmd = gnc.step(nav)
-        sent = replace(cmd, t_s=wire.through_stamp(cmd.t_s), force_body_n=zero3, torque_body_nm=zero3)
+        nav = wire.nav_as_received(nav_model.sample(truth))
+        sent = wire.command_as_received(gnc.step(nav))
         navs.append(nav)
         commands.append(sent)
         pos[k] = truth.position_lvlh_m

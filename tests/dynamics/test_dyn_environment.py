@@ -26,7 +26,7 @@ from msr_common.cw import mean_motion
 from msr_common.scenario import load_scenario
 from msr_dynamics_node import environment as env
 from msr_dynamics_node import frames
-from msr_dynamics_node.world import initial_state, make_derivative
+from msr_dynamics_node.world import derivative, derivative_parameters, initial_state
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 SEPARATION_M = 20.0
@@ -152,7 +152,7 @@ def test_world_derivative_matches_reference_model(switches):
             "chaser.inertia_kgm2=[1500.0, 1800.0, 2100.0]",
         ],
     )
-    deriv = make_derivative(
+    params = derivative_parameters(
         env.MarsEnvironment.of(s.mars, s.perturbations),
         env.BallisticCoefficients.of(s.target),
         env.BallisticCoefficients.of(s.chaser),
@@ -168,7 +168,8 @@ def test_world_derivative_matches_reference_model(switches):
         st[16:19] = rng.normal(size=3) * 0.05
         force = rng.normal(size=3) * 30
         torque = rng.normal(size=3) * 20
-        fast = np.array(deriv(tuple(st), *(force / s.chaser.mass_kg), *torque))
+        fast = np.empty(19)
+        derivative(st, params, np.concatenate((force / s.chaser.mass_kg, torque)), fast)
         slow = ref.derivative(ReferenceModel.from_world_state(st), force, torque)
         # fast carries the chaser as offsets: its derivative is the difference of the absolute ones
         np.testing.assert_allclose(fast[0:6], slow[0:6], rtol=1e-14, atol=1e-18)

@@ -11,6 +11,7 @@ from oracles import open_fraction
 from msr_common.samples import CommandSample
 from msr_common.scenario import load_scenario
 from msr_dynamics_node.pulses import PulseTrain, idle_command, mean_fractions
+from msr_dynamics_node.thrusters import ThrusterFault
 from msr_dynamics_node.world import World
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
@@ -81,6 +82,30 @@ def test_pulses_spill_into_the_next_period():
     w.advance()
     # pulse [0.33, 0.38] + 5 ms ramp (thr 1) within [0.3, 0.4); thr 8 [0.33, 0.435]: 0.065 s inside, less half a ramp
     np.testing.assert_allclose(w.delivered_fractions[[0, 7]], [0.5, (0.07 - 0.0025) / TS], rtol=1e-12)
+
+
+@pytest.mark.parametrize("fault", [False, True])
+def test_pulses_in_flight_over_many_periods_are_booked_exactly(fault):
+    """Delays up to 1.5 s keep up to 10 commands' pulses in flight (more than the World's first room for 8): each
+    period's delivered fractions are those of all commands so far (PulseTrain, with eq. (30) when there is a fault)."""
+    name = "stuck_open.yaml" if fault else "fault_free.yaml"
+    s = load_scenario(SCENARIOS / name, overrides=["fault.onset_s=0.73", "fault.duration_s=1.1"] if fault else [])
+    w = World.from_scenario(s)
+    thruster_fault = ThrusterFault.of(s.fault) if fault else None
+    rng = np.random.default_rng(8)
+    commands = []
+    for k in range(40):
+        if k < 30:
+            on = rng.uniform(0.0, 0.1, 8) * (rng.uniform(size=8) > 0.3)
+            c = command(w.t_s, on, delay=rng.uniform(0.05, 1.5), rise=rng.uniform(0.0, 0.007, 8))
+        else:
+            c = idle_command(w.t_s)
+        commands.append(c)
+        t0 = w.t_s
+        w.apply(c)
+        w.advance()
+        expected = PulseTrain.from_commands(commands).mean_fractions(t0, w.t_s, thruster_fault)
+        np.testing.assert_allclose(w.delivered_fractions, expected, rtol=0, atol=1e-13)
 
 
 def test_impulse_per_thruster_is_thrust_times_on_time():

@@ -1,4 +1,4 @@
-"""World API: initial truth from the scenario, time bookkeeping, determinism."""
+"""World API: initial truth from the scenario, the truth transform, time bookkeeping, determinism."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from msr_common.samples import CommandSample
 from msr_common.scenario import load_scenario
 from msr_dynamics_node import frames
 from msr_dynamics_node.pulses import idle_command
-from msr_dynamics_node.world import World
+from msr_dynamics_node.world import World, initial_state, lvlh_truth
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -46,6 +46,31 @@ def test_initial_truth_is_the_scenario_initial_state():
     # q_inertial_body = q_inertial_lvlh ⊗ q_lvlh_body
     q_ib = rotations.multiply(tr.q_inertial_lvlh, tr.q_lvlh_body)
     assert rotations.angle_between(q_ib, w.inertial_state().q_inertial_body) < 1e-7
+
+
+def test_truth_kernel_matches_the_frames_reference():
+    """The compiled LVLH transform of World.truth against frames.offset_to_lvlh and rotations (readable numpy)."""
+    s = load_scenario(SCENARIOS / "fault_free.yaml")
+    rng = np.random.default_rng(4)
+    for k in range(20):
+        orbit = s.orbit.model_copy(update={"argument_of_latitude_deg": 18.0 * k, "raan_deg": 7.0 * k})
+        st = initial_state(orbit, s.mars.gm_m3ps2, s.mars.equatorial_radius_m, s.chaser.initial)
+        st[6:12] = rng.normal(size=6) * [20, 20, 20, 0.02, 0.02, 0.02]
+        q = rng.normal(size=4)
+        st[12:16] = q / np.linalg.norm(q)  # either sign of the scalar part of q_lvlh_body
+        st[16:19] = rng.normal(size=3) * 0.01
+        v = lvlh_truth(st)
+        r_t, v_t = st[0:3], st[3:6]
+        r_rel, v_rel = frames.offset_to_lvlh(r_t, v_t, st[6:9], st[9:12])
+        np.testing.assert_allclose(v[0:3], r_rel, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(v[3:6], v_rel, rtol=0, atol=1e-16)
+        q_i_l = frames.q_inertial_lvlh(r_t, v_t)
+        np.testing.assert_allclose(v[13:17], q_i_l, rtol=0, atol=1e-15)
+        q_l_b = rotations.relative(q_i_l, st[12:16])
+        np.testing.assert_allclose(v[6:10], q_l_b if q_l_b[3] >= 0 else -q_l_b, rtol=0, atol=1e-15)
+        assert v[9] >= 0.0
+        np.testing.assert_array_equal(v[10:13], st[16:19])
+        np.testing.assert_array_equal(v[17:23], st[0:6])
 
 
 def test_lvlh_aligned_chaser_stays_aligned_on_v_bar_at_rest():

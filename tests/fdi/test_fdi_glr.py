@@ -10,19 +10,19 @@ attitude, closed-loop GNC) with the fault kinds the paper's threshold test canno
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from msr_common import cw
-from msr_common.samples import DETECTED_BY_SEQUENTIAL, CommandSample, NavSample
+from msr_common.samples import DETECTED_BY_SEQUENTIAL, CommandSample, FdiSample, NavSample
 from msr_common.scenario import FaultType, load_scenario
-from msr_common.wire import FAULT_TYPE_CODES
-from msr_dynamics_node.pulses import PulseTrain
+from msr_common.wire import FAULT_TYPE_CODES, to_ns
+from msr_dynamics_node.pulses import PulseTrain, command_arrays
 from msr_dynamics_node.thrusters import ThrusterFault
-from msr_fdi_node.glr import GlrScheme
+from msr_fdi_node.glr import GlrScheme, _delivered
 from msr_fdi_node.schemes import scheme_from_scenario, scheme_inputs
 from msr_fdi_node.validity import Validity
 from msr_orchestrator.studies.fast_path import fly, replay_fdi
@@ -167,6 +167,38 @@ def test_rejected_samples_change_nothing_and_report_no_statistic(inputs):
     after, expected = _run(scheme, samples[390:]), _run(reference, samples[390:])
     np.testing.assert_array_equal([s.statistic for s in after], [s.statistic for s in expected])
     assert np.isfinite(after[-1].statistic)
+
+
+def test_pulses_reaching_many_periods_ahead_are_booked_exactly(inputs):
+    """The filter's input is the pulse model's mean open fraction of every period, however far ahead a command's
+    pulses reach: delays of 1-3 s book up to 33 periods ahead, past the bookings' first rows, which grow."""
+    rng = np.random.default_rng(6)
+    glr = GlrScheme(inputs)
+    rows = glr._keys.size
+    commands = []
+    for k in range(40):
+        on = np.where(rng.random(8) < 0.5, rng.uniform(0.015, 0.1, 8), 0.0)
+        t, delay = round(k * TS, 9), rng.uniform(1.0, 3.0)
+        commands.append(CommandSample(t, on / TS, on, delay, np.full(8, 0.005), np.zeros(3), np.zeros(3)))
+        glr._book(t, to_ns(t), *command_arrays(commands[-1]))
+    assert glr._keys.size > rows
+    starts = np.round(np.arange(80) * TS, 9)
+    delivered = [_delivered(glr._keys, glr._booked, to_ns(t), TS) for t in starts]
+    expected = PulseTrain.from_commands(commands).mean_fractions_on_grid(np.append(starts, 8.0))
+    np.testing.assert_allclose(delivered, expected, rtol=1e-12, atol=1e-12)  # the train sums 40 commands first
+    assert np.sum(expected > 0) > 200
+
+
+def test_statuses_are_the_records_fdi_sample_builds(inputs):
+    """The scheme builds its statuses without FdiSample's __init__ (its cost): they must be what it would build."""
+    samples = _plant(inputs, 400, seed=7, fault=ThrusterFault(2, FaultType.STUCK_OPEN, 32.0, 1e9))
+    statuses = _run(GlrScheme(inputs), [(samples[0][0], None), *samples])
+    assert statuses[0].validity == Validity.NO_COMMAND and statuses[-1].fault_kind
+    names = [f.name for f in fields(FdiSample)]
+    for status in statuses:
+        assert list(vars(status)) == names
+        assert status == FdiSample(**vars(status))
+        assert all(type(v) is type(getattr(FdiSample(**vars(status)), k)) for k, v in vars(status).items())
 
 
 FLIGHT_FAULTS = [

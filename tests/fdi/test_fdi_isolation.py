@@ -17,7 +17,9 @@ from msr_fdi_node.isolation import (
     DEFICIT,
     EXCESS,
     ConfirmationWindow,
+    DirectionAssessment,
     DirectionRule,
+    Isolation,
     SlidingWindow,
     combine_single,
     combine_smallest,
@@ -319,6 +321,74 @@ def test_direction_without_a_force_estimate_names_no_thruster():
     assert (a.candidate, a.kind) == (0, "") and not a.excess_feasible.any() and not a.deficit_accepted.any()
     a = rule.assess(np.full((20, 3), np.nan), np.full((40, 8), 0.1), np.eye(3), 20)
     assert a.candidate == 0
+
+
+def test_deficit_prediction_is_the_truncated_convolution_of_the_commands():
+    # the kernel's φ_i = -Y_i g_i, with Y_i = Σ_n h_n u_i(l-n), against the readable form
+    # -Σ_n h_n (R M̄_i) u_i(l-n) with zeros before the first command (the rule before compilation)
+    _, design, rule = _reference()
+    rng = np.random.default_rng(5)
+    angle = 0.05
+    R = np.array([[np.cos(angle), -np.sin(angle), 0.0], [np.sin(angle), np.cos(angle), 0.0], [0.0, 0.0, 1.0]])
+    g = R @ design.thruster_matrix
+    h = rule.fault_response
+    for rows in (rule.memory + 60, 30):  # the whole memory, and fewer commands than it
+        u = rng.uniform(0.0, 0.2, (rows, 8)) * (rng.uniform(size=(rows, 8)) < 0.7)
+        n = min(50, rows)
+        padded = np.concatenate([np.zeros((rule.memory, 8)), u])
+        expected = np.zeros((8, n, 3))
+        for k in range(n):
+            last = padded.shape[0] - n + k
+            for m in range(rule.memory):
+                expected[:, k, :] -= padded[last - m][:, None] * (h[m] @ g).T
+        phi = rule.deficit_prediction(u, R, n)
+        assert phi.shape == (8, n, 3)
+        assert np.allclose(phi, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
+
+
+def _same_isolation(iso: Isolation, a: DirectionAssessment) -> None:
+    assert (iso.candidate, iso.kind, iso.sigma) == (a.candidate, a.kind, (a.candidate,) * 3)
+    assert np.array_equal(iso.scores, a.scores, equal_nan=True)
+    assert iso.fitted == a.fitted or (np.isnan(iso.fitted) and np.isnan(a.fitted))
+
+
+def test_direction_rule_through_a_window_equals_its_assessment_of_the_windows_history():
+    # isolate() keeps each sample's Y between calls (per window and clear); it must name what assess()
+    # names from the window's history given in full, bit for bit, whatever the sequence of calls
+    scenario, design, rule = _reference()
+    n_win = scenario.fdi.window_samples
+    rng = np.random.default_rng(8)
+    u = np.clip(rng.normal(0.05, 0.05, (1300, 8)), 0.0, 1.0) * (rng.uniform(size=(1300, 8)) < 0.6)
+    r = _thruster_1_loss(design, u, psi=0.8) + rng.normal(0.0, 2e-4, (1300, 3))
+    # after the clear at 900, the loss as the cleared window sees it (no memory of before): its deficit
+    # is accepted again within the fit span, so a Y kept from before the clear would show in the scores
+    r[901:] = _thruster_1_loss(design, u[901:], psi=0.8) + rng.normal(0.0, 2e-4, (399, 3))
+    u[650] = np.nan  # no isolation while a non-finite command is in the history
+    kept = SlidingWindow(n_win)  # its history holds the fit span and the memory: Y is kept
+    short = SlidingWindow(n_win, history=100)  # it does not: Y is recomputed at every call
+    assert kept.history >= rule.fit_samples + rule.memory - 1 > short.history
+    rules = {id(kept): rule, id(short): DirectionRule.from_design(design, scenario.fdi.min_rate)}
+    kinds, after_clear = set(), set()
+    for k in range(1300):
+        for win in (kept, short):
+            win.push(r[k], u[k])
+        if k == 900:  # a new epoch: nothing kept of the former one may be used
+            kept.clear()
+            short.clear()
+        if k < 30 or 500 <= k < 600:  # a pause longer than the fit span between calls
+            continue
+        angle = 0.02 * np.sin(0.01 * k)  # the rotation changes at every sample
+        R = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(angle), -np.sin(angle)], [0.0, np.sin(angle), np.cos(angle)]])
+        for win in (kept, short):
+            a = rule.assess(win.residual_history(), win.command_history(), R, win.count)
+            _same_isolation(rules[id(win)].isolate(win, R), a)
+            kinds.add(a.kind)
+            if win is kept and 900 < k < 950:
+                after_clear.add(a.kind)
+        if 1100 <= k < 1110:  # the kept window's rule asked about another window: what it kept is not that one's
+            a = rule.assess(short.residual_history(), short.command_history(), R, short.count)
+            _same_isolation(rule.isolate(short, R), a)
+    assert kinds == {"", EXCESS, DEFICIT} and DEFICIT in after_clear
 
 
 @pytest.mark.slow

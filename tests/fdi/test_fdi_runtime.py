@@ -162,3 +162,43 @@ def test_synthetic_closed_loop_stuck_open_is_detected_and_isolated(design, isola
         assert last.isolation_time_s < onset + 5.0
         k_iso = round(last.isolation_time_s / 0.1)
         assert all(s.candidate == thruster for s in statuses[k_iso - 9 : k_iso + 1])  # N_c = 10 equal values
+
+
+def test_a_status_built_by_fdi_sample_fast_is_the_dataclass_s_own():
+    import dataclasses
+
+    from msr_common.samples import FdiSample
+
+    fdi_sample = FdiSample.fast
+
+    given = {
+        "t_s": 1.5,
+        "residual": np.array([1e-3, -2e-3, 0.0]),
+        "residual_norm": 2.2e-3,
+        "threshold": 0.0135,
+        "detected": True,
+        "sigma": (3, 3, 1),
+        "isolated_thruster": 3,
+        "confirmed": True,
+        "correlations": np.arange(8.0),
+        "validity": int(Validity.MISSING_PREVIOUS),
+        "detection_time_s": 1.2,
+    }
+    built, expected = fdi_sample(**given), FdiSample(**given)
+    assert type(built) is FdiSample
+    for f in dataclasses.fields(FdiSample):
+        a, b = getattr(built, f.name), getattr(expected, f.name)
+        assert type(a) is type(b), f.name
+        if isinstance(a, np.ndarray):
+            assert np.array_equal(a, b), f.name
+        else:
+            assert a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b)), f.name
+    assert fdi_sample(**given).excess_scores is not built.excess_scores  # fresh defaults, as the default factories
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        built.t_s = 2.0  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        fdi_sample(**given, unknown=1)
+    with pytest.raises(TypeError, match="missing"):
+        fdi_sample(**{k: v for k, v in given.items() if k != "t_s"})
+    with pytest.raises(TypeError, match="unknown"):  # a misspelt field is not taken for the one it replaces
+        fdi_sample(**{k: v for k, v in given.items() if k != "residual"}, residul=given["residual"])

@@ -133,3 +133,34 @@ def test_estimators_refuse_misuse() -> None:
         est.update(4, np.zeros(3))
     with pytest.raises(ValueError, match="bandwidth"):
         AttitudeEstimator(TS, 1e-4, 0.0)
+
+
+def test_inputs_beyond_the_first_ring_capacity_are_all_used() -> None:
+    """Inputs recorded for more periods ahead than the input ring first holds, in any order: the ring
+    grows, and the prediction is the plain recurrence x ← Φ x + Γ a (no input where none was recorded)."""
+    rng = np.random.default_rng(4)
+    phi, gamma = cw_discrete(N, TS)
+    est = TranslationEstimator(N, TS, H_LIDAR, bandwidth_radps=0.4)
+    x0 = np.array([-20.0, 0.3, -0.2, 0.02, 0.001, -0.002])
+    est.initialize(0, x0[:3], x0[3:])
+    n_periods = 50
+    accels = rng.normal(0.0, 1e-3, (n_periods, 3))
+    recorded = [j for j in rng.permutation(n_periods) if j % 7]
+    for j in recorded:
+        est.record_input(int(j), accels[j])
+    x = x0.copy()
+    for j in range(n_periods):
+        x = phi @ x + gamma @ accels[j] if j % 7 else phi @ x
+    p, v = est.predict_to(n_periods)
+    np.testing.assert_allclose(np.concatenate([p, v]), x, rtol=0.0, atol=1e-12)
+    # a measurement forgets the inputs before it; the later ones still act
+    z = x0[:3] + 0.01
+    est.update(20, z)
+    xs = np.concatenate([x0[:3], x0[3:]])
+    for j in range(20):
+        xs = phi @ xs + gamma @ accels[j] if j % 7 else phi @ xs
+    xs = xs + est.gain @ (z - xs[:3])
+    for j in range(20, n_periods):
+        xs = phi @ xs + gamma @ accels[j] if j % 7 else phi @ xs
+    p, v = est.predict_to(n_periods)
+    np.testing.assert_allclose(np.concatenate([p, v]), xs, rtol=0.0, atol=1e-12)
