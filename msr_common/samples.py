@@ -238,7 +238,7 @@ class FdiTrace:
     sigma : (K, 3) int ndarray
         σ_j(k) of (33), 0 before isolation starts.
     candidate : (K,) int ndarray or None
-        σ(k) before confirmation; None when built from messages, which do not carry it.
+        σ(k) before confirmation; None when built from messages, which do not carry it (nor the next three).
     isolated_thruster : (K,) int ndarray
         Latched confirmed thruster of (34), 0 none.
     confirmed : (K,) bool ndarray
@@ -254,6 +254,10 @@ class FdiTrace:
         Estimated c or ψ, and onset, s (NaN where none).
     excess_scores, deficit_scores : (K, 8) ndarray
         Per-thruster scores of the excess and deficit hypotheses.
+    measurement_t_s : (K,) ndarray or None
+        The statuses' own ``t_s``: measurement instants t_m of the NAV samples answered, s.
+    detection_time_s, isolation_time_s : (K,) ndarray or None
+        t_m of the declaration and of the confirmation as each status reports them, s (NaN: none yet).
     """
 
     t_s: Array
@@ -276,12 +280,57 @@ class FdiTrace:
     onset_estimate_s: Array
     excess_scores: Array
     deficit_scores: Array
+    measurement_t_s: Array | None = None
+    detection_time_s: Array | None = None
+    isolation_time_s: Array | None = None
+
+    def __len__(self) -> int:
+        return self.t_s.shape[0]
+
+    def sample(self, i: int) -> FdiSample:
+        """Status ``i`` as the record the scheme returned.
+
+        Raises
+        ------
+        ValueError : if the trace was built from messages, which lack some of the record's fields.
+        """
+        if self.candidate is None or self.measurement_t_s is None:
+            raise ValueError("a trace built from FdiStatus messages lacks candidate and the record's own times")
+        assert self.detection_time_s is not None and self.isolation_time_s is not None
+        return FdiSample.fast(
+            t_s=float(self.measurement_t_s[i]),
+            residual=self.residual[i],
+            residual_norm=float(self.residual_norm[i]),
+            threshold=float(self.threshold[i]),
+            detected=bool(self.detected[i]),
+            sigma=tuple(int(j) for j in self.sigma[i]),
+            isolated_thruster=int(self.isolated_thruster[i]),
+            confirmed=bool(self.confirmed[i]),
+            correlations=self.correlations[i],
+            validity=int(self.validity[i]),
+            candidate=int(self.candidate[i]),
+            armed=bool(self.armed[i]),
+            detection_time_s=float(self.detection_time_s[i]),
+            isolation_time_s=float(self.isolation_time_s[i]),
+            statistic=float(self.statistic[i]),
+            statistic_threshold=float(self.statistic_threshold[i]),
+            detected_by=int(self.detected_by[i]),
+            fault_kind=int(self.fault_kind[i]),
+            magnitude=float(self.magnitude[i]),
+            onset_estimate_s=float(self.onset_estimate_s[i]),
+            excess_scores=self.excess_scores[i],
+            deficit_scores=self.deficit_scores[i],
+        )
 
     @classmethod
     def from_samples(
-        cls, samples: Sequence[FdiSample], t_s: Sequence[float] | Array, with_candidate: bool = True
+        cls, samples: Sequence[FdiSample], t_s: Sequence[float] | Array, with_record_fields: bool = True
     ) -> FdiTrace:
-        """The columns of ``samples`` (K) published at ``t_s`` (K,), s; ``candidate`` None unless ``with_candidate``."""
+        """The columns of ``samples`` (K) published at ``t_s`` (K,), s.
+
+        ``with_record_fields=False`` leaves out what the ``FdiStatus`` message does not carry (``candidate``,
+        ``measurement_t_s``, ``detection_time_s``, ``isolation_time_s``: None).
+        """
         t = np.asarray(t_s, dtype=np.float64)
         if t.shape != (len(samples),):
             raise ValueError(f"t_s has shape {t.shape}, expected ({len(samples)},): one time per status")
@@ -293,7 +342,7 @@ class FdiTrace:
             armed=np.array([s.armed for s in samples], dtype=bool),
             detected=np.array([s.detected for s in samples], dtype=bool),
             sigma=np.array([s.sigma for s in samples], dtype=np.int64).reshape(-1, 3),
-            candidate=np.array([s.candidate for s in samples], dtype=np.int64) if with_candidate else None,
+            candidate=np.array([s.candidate for s in samples], dtype=np.int64) if with_record_fields else None,
             isolated_thruster=np.array([s.isolated_thruster for s in samples], dtype=np.int64),
             confirmed=np.array([s.confirmed for s in samples], dtype=bool),
             correlations=np.array([s.correlations for s in samples], dtype=np.float64).reshape(-1, 8),
@@ -306,4 +355,11 @@ class FdiTrace:
             onset_estimate_s=np.array([s.onset_estimate_s for s in samples], dtype=np.float64),
             excess_scores=np.array([s.excess_scores for s in samples], dtype=np.float64).reshape(-1, 8),
             deficit_scores=np.array([s.deficit_scores for s in samples], dtype=np.float64).reshape(-1, 8),
+            measurement_t_s=np.array([s.t_s for s in samples], dtype=np.float64) if with_record_fields else None,
+            detection_time_s=np.array([s.detection_time_s for s in samples], dtype=np.float64)
+            if with_record_fields
+            else None,
+            isolation_time_s=np.array([s.isolation_time_s for s in samples], dtype=np.float64)
+            if with_record_fields
+            else None,
         )

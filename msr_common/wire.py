@@ -302,7 +302,7 @@ def fdi_sample(m: Any) -> FdiSample:
 def fdi_trace(msgs: Sequence[Any]) -> FdiTrace:
     """The columns of a sequence of ``msr_interfaces/FdiStatus`` at their stamps (no ``candidate``)."""
     return FdiTrace.from_samples(
-        [fdi_sample(m) for m in msgs], [stamp_s(m.header.stamp) for m in msgs], with_candidate=False
+        [fdi_sample(m) for m in msgs], [stamp_s(m.header.stamp) for m in msgs], with_record_fields=False
     )
 
 

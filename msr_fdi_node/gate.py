@@ -80,6 +80,46 @@ class CommandMatcher:
             yield nav, command
 
 
+def stamps_ns(t_s: Array) -> NDArray[np.int64]:
+    """(K,) times ``t_s`` (s) as integer-nanosecond stamps, elementwise :func:`msr_common.wire.to_ns`.
+
+    Raises
+    ------
+    ValueError : if a time is not finite (it has no stamp).
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    if not np.isfinite(t).all():
+        raise ValueError(f"time {t[~np.isfinite(t)][0]} s has no stamp: times must be finite")
+    return np.rint(t * NS).astype(np.int64)  # round half to even, as Python's round in to_ns
+
+
+@njit
+def match_stamps(
+    nav_measurement_ns: NDArray[np.int64], command_ns: NDArray[np.int64], history: int
+) -> NDArray[np.int64]:
+    """The pairs a :class:`CommandMatcher` hands over when NAV sample k arrives just before command k.
+
+    ``nav_measurement_ns`` (K,) are the NAV samples' measurement stamps in arrival order; ``command_ns``
+    (K,) the command stamps, strictly increasing. Returns (P,) the index of the command handed over with
+    each of the first P NAV samples (P <= K: the rest still wait for theirs at the end), -1 for none.
+    """
+    k_total = nav_measurement_ns.shape[0]
+    matched = np.full(k_total, -1, dtype=np.int64)
+    answered = 0
+    for k in range(k_total):
+        for n_commands in (k, k + 1):  # after NAV k arrives, then after command k
+            first = max(0, n_commands - history)
+            while answered <= k:
+                t_m = nav_measurement_ns[answered]
+                j = first + np.searchsorted(command_ns[first:n_commands], t_m)
+                found = j < n_commands and command_ns[j] == t_m
+                if not found and (n_commands == 0 or command_ns[n_commands - 1] <= t_m):
+                    break
+                matched[answered] = j if found else -1
+                answered += 1
+    return matched[:answered]
+
+
 @dataclass(frozen=True)
 class Admitted:
     """A NAV sample and its command, checked, as the scheme reads them.

@@ -18,13 +18,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msr_common import rotations, wire
+from msr_common.columns import CommandColumns, NavColumns
 from msr_common.samples import CommandSample, FdiSample, FdiTrace, NavSample, Truth
 from msr_common.scenario import Scenario
 from msr_dynamics_node.world import World
 from msr_fdi_node.design import Design
 from msr_fdi_node.evaluation import FdiResult, evaluate
 from msr_fdi_node.fdi import fdi_from_scenario
-from msr_fdi_node.gate import CommandMatcher
+from msr_fdi_node.gate import COMMAND_HISTORY, match_stamps, stamps_ns
 from msr_fdi_node.scheme import FdiScheme
 from msr_fdi_node.schemes import scheme_from_scenario
 from msr_gnc_node.gnc import Gnc
@@ -48,26 +49,38 @@ class Flight:
     velocity_lvlh_mps: NDArray[np.float64]
     attitude_error_deg: NDArray[np.float64]
     """(K+1,) chaser attitude away from LVLH-aligned."""
-    navs: list[NavSample]
-    commands: list[CommandSample]
-    """As the FDI receives them (wire form: stamp times, no wrench)."""
+    nav: NavColumns
+    """The NAV samples as the FDI receives them (times through their stamps)."""
+    command: CommandColumns
+    """The commands as the FDI receives them (wire form: stamp times, no wrench)."""
+
+    @cached_property
+    def navs(self) -> list[NavSample]:
+        """:attr:`nav` as records."""
+        return [self.nav.sample(i) for i in range(len(self.nav))]
+
+    @cached_property
+    def commands(self) -> list[CommandSample]:
+        """:attr:`command` as records."""
+        return [self.command.sample(i) for i in range(len(self.command))]
 
     @property
     def open_rates(self) -> NDArray[np.float64]:
-        return np.array([c.open_rates for c in self.commands])
+        return self.command.open_rates
 
 
 @dataclass
 class FdiRun:
-    """FDI statuses of one flight, one per NAV sample."""
+    """FDI statuses of one flight, one per NAV sample answered."""
 
     flight: Flight
-    statuses: list[FdiSample]
+    trace: FdiTrace
+    """The statuses as columns, at the publication instants t_k of the NAV samples they answer."""
 
     @cached_property
-    def trace(self) -> FdiTrace:
-        """The statuses as columns, at the publication instants t_k of the flight."""
-        return FdiTrace.from_samples(self.statuses, self.flight.t_s)
+    def statuses(self) -> list[FdiSample]:
+        """:attr:`trace` as the scheme's records, one per NAV sample answered."""
+        return [self.trace.sample(i) for i in range(len(self.trace))]
 
     def fdi_result(self) -> FdiResult:
         """The run's ``fdi`` result against the scenario's fault."""
@@ -99,19 +112,24 @@ def fly(scenario: Scenario) -> Flight:
         if k < n:
             world.apply(sent)
             world.advance()
-    return Flight(scenario, t, pos, vel, att, navs, commands)
+    return Flight(scenario, t, pos, vel, att, NavColumns.of(navs), CommandColumns.of(commands))
 
 
 def replay_fdi(flight: Flight, fdi: FdiScheme) -> FdiRun:
-    """Run ``fdi`` on the flight's NAV samples, each with the command stamped at its measurement time."""
-    matcher = CommandMatcher()
-    statuses: list[FdiSample] = []
-    for nav, command in zip(flight.navs, flight.commands, strict=True):  # the node's order: NAV k, then command k
-        matcher.add_nav(nav)
-        statuses += [fdi.step(n, c) for n, c in matcher.ready()]
-        matcher.add_command(command)
-        statuses += [fdi.step(n, c) for n, c in matcher.ready()]
-    return FdiRun(flight, statuses)
+    """Run ``fdi`` on the flight's NAV samples, each with the command stamped at its measurement time.
+
+    The pairs are those the FDI node's :class:`~msr_fdi_node.gate.CommandMatcher` makes when NAV k arrives
+    just before command k (:func:`~msr_fdi_node.gate.match_stamps`). A scheme that offers
+    ``replay(navs, commands, matched) -> FdiTrace`` (its compiled loop over the columns) runs that way;
+    any other is stepped sample by sample.
+    """
+    nav, command = flight.nav, flight.command
+    matched = match_stamps(stamps_ns(nav.measurement_t_s), stamps_ns(command.t_s), COMMAND_HISTORY)
+    replay = getattr(fdi, "replay", None)
+    if replay is not None:
+        return FdiRun(flight, replay(nav, command, matched))
+    statuses = [fdi.step(nav.sample(i), None if j < 0 else command.sample(j)) for i, j in enumerate(matched)]
+    return FdiRun(flight, FdiTrace.from_samples(statuses, nav.t_s[: len(matched)]))
 
 
 def run_inprocess(scenario: Scenario, design: Design | None = None, threshold_m: float | None = None) -> FdiRun:

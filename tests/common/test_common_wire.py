@@ -100,8 +100,16 @@ def test_fdi_statuses_decode_to_the_trace_of_their_records() -> None:
     msgs = [_wire(status_to_msg(s, wire.to_ns(tk))) for s, tk in zip(samples, t, strict=True)]
     from_msgs, from_samples = wire.fdi_trace(msgs), FdiTrace.from_samples(samples, t)
     assert from_msgs.candidate is None and list(from_samples.candidate) == [4] * 5
+    record_only = ("candidate", "measurement_t_s", "detection_time_s", "isolation_time_s")
+    assert all(getattr(from_msgs, name) is None for name in record_only)
+    for k, record in enumerate(samples):  # a trace of records gives the records back, field by field
+        for name, value in vars(from_samples.sample(k)).items():
+            np.testing.assert_array_equal(value, getattr(record, name), err_msg=f"{name} of status {k}")
+            assert type(value) is type(getattr(record, name)), name
+    with pytest.raises(ValueError, match="lacks candidate"):
+        from_msgs.sample(0)
     for name in FdiTrace.__dataclass_fields__:
-        if name != "candidate":
+        if name not in record_only:
             np.testing.assert_array_equal(getattr(from_msgs, name), getattr(from_samples, name), err_msg=name)
     assert from_msgs.sigma.shape == (5, 3) and from_msgs.correlations.shape == (5, 8)
     assert from_msgs.excess_scores.shape == from_msgs.deficit_scores.shape == (5, 8)

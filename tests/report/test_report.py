@@ -277,7 +277,7 @@ def _synthetic(kind: int, magnitude: float, onset_s: float, sequential: bool, pa
                 deficit_scores=np.array([0, statistic, 0, 0, 0, 0.3, 0, 0]) if sequential else np.zeros(8),
             )
         )
-    return FdiTrace.from_samples(samples, list(times), with_candidate=False)
+    return FdiTrace.from_samples(samples, list(times), with_record_fields=False)
 
 
 def _bag_data(trace: FdiTrace, fault: Fault | None) -> bag_report.BagData:
