@@ -21,13 +21,19 @@ measures what each achieves instead of claiming decoupling.
 from __future__ import annotations
 
 import functools
+import hashlib
+import os
+import pickle
+import tempfile
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 from scipy.signal import cont2discrete
 
+from msr_common.jit import CACHE_DIR
 from msr_common.scenario import Scenario
 from msr_fdi_node.eigenstructure import (
     EigenstructureResult,
@@ -489,10 +495,51 @@ def make_design(inputs: DesignInputs) -> Design:
     return {"paper": paper_design, "improved": improved_design, "plain": plain_design}[inputs.kind](inputs)
 
 
+DESIGN_CACHE = CACHE_DIR / "designs"
+"""Designs kept on disk beside the compiled cores, so a change of any core's source (this module's
+included) starts an empty folder: a stored design is never older than the code that made it."""
+
+
+def _stored_path(inputs: DesignInputs) -> Path:
+    key = hashlib.sha256(repr(inputs).encode()).hexdigest()[:32]  # repr: floats round-trip exactly
+    return DESIGN_CACHE / f"{inputs.kind}-{key}.pickle"
+
+
+def _load_stored(inputs: DesignInputs) -> Design | None:
+    """The design stored for ``inputs``; None if there is none or the file cannot be read back as one."""
+    try:
+        with _stored_path(inputs).open("rb") as f:
+            stored_inputs, design = pickle.load(f)
+    except Exception:  # a missing, truncated or foreign file is recomputed, whatever the error
+        return None
+    return design if stored_inputs == inputs and isinstance(design, Design) else None
+
+
+def _store(inputs: DesignInputs, design: Design) -> None:
+    """Write the design for the next process; a full disk or a read-only checkout only costs the recomputation."""
+    path = _stored_path(inputs)
+    written: Path | None = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(dir=path.parent, prefix=f"{path.name}.")
+        written = Path(name)
+        with os.fdopen(fd, "wb") as f:
+            pickle.dump((inputs, design), f, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(written, path)  # atomic: two processes designing at once each leave a whole file
+    except OSError:
+        if written is not None:
+            written.unlink(missing_ok=True)
+
+
 @functools.lru_cache(maxsize=16)
 def cached_design(inputs: DesignInputs) -> Design:
-    """:func:`make_design` memoised on its inputs (the improved design takes ~2 s).
+    """:func:`make_design` memoised on its inputs, in this process and on disk (:data:`DESIGN_CACHE`).
 
+    The improved design takes 2-4 s; every FDI node, campaign worker and study would otherwise pay it at start.
     Seeds, faults and noise levels of a campaign do not enter :class:`DesignInputs`, so they share one design.
     """
-    return make_design(inputs)
+    design = _load_stored(inputs)
+    if design is None:
+        design = make_design(inputs)
+        _store(inputs, design)
+    return design
