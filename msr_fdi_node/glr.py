@@ -52,22 +52,26 @@ a gap re-initialises the filter and the tests (and re-arms), keeping a declarati
 
 Compiled cores
 --------------
-Every per-sample computation (the pulse bookings, the Kalman and track recursions, the likelihoods,
-the isolation and its lock, the onset grid, the estimate and the kind rule) is a module-level kernel
-compiled with :func:`msr_common.jit.njit`, the one implementation the FDI node, the fast path and the
-campaign run. The kernels take the scheme's state as a few plain arrays that :class:`GlrScheme` holds
-and names (:data:`STARTED` ... for the counters, :data:`T_START` ... for the times, :data:`NOISE_VAR`
-... for the settings, :func:`model_parts` and :func:`filter_parts` for the packed model and filter);
-the design (CW model, DARE solution, onset grid) is computed once, in the constructor. Sums run in
-index order, so a run gives the same floats in every process; they differ from the numpy/BLAS code
-that preceded the kernels in the last bits only (verdicts, times and kinds unchanged).
+Every per-sample computation (the sample's checks, the gap restart, the pulse bookings, the Kalman and track
+recursions, the likelihoods, the isolation and its lock, the onset grid, the estimate, the kind rule and the
+status's fields) is a module-level kernel compiled with :func:`msr_common.jit.njit`, the one implementation
+the FDI node, the fast path and the campaign run. :func:`glr_step` is one sample through all of them:
+:meth:`GlrScheme.step` calls it once per NAV sample (the FDI node) and only reads the record's fields out of
+it; :meth:`GlrScheme.replay` calls it for every sample of a run in one compiled loop that writes the trace's
+columns (the fast path, the campaigns). The kernels take the scheme's state as a few plain arrays that
+:class:`GlrScheme` holds and names (:data:`STARTED` ... for the counters, :data:`T_START` ... for the times,
+:data:`NOISE_VAR` ... for the settings, :func:`model_parts` and :func:`filter_parts` for the packed model
+and filter); the design (CW model, DARE solution, onset grid) is computed once, in the constructor. Sums run
+in index order, so a run gives the same floats in every process; they differ from the numpy/BLAS code that
+preceded the kernels in the last bits only (verdicts, times and kinds unchanged).
 
 Cost
 ----
 One step is a 6-state Kalman update (constant gains once at the DARE solution) and 16 hypotheses ×
-the grid's onsets (32 for the defaults) 6-state track updates, which are most of it: about 13 µs per
-sample in the kernels here, 35 µs for the whole step with the sample gate and the status record
-(a stuck_closed replay on a shared 2-core machine); ``msr-bench`` measures it in the node.
+the grid's onsets (32 for the defaults) 6-state track updates, which are most of it: about 18 µs of
+CPU per sample in :meth:`GlrScheme.replay` (0.26 s for the 14,001 samples of a 1400 s stuck_open
+flight, on a shared 2-core machine), against 44 µs per sample for :meth:`GlrScheme.step` given the
+records (it reads them and builds its own); ``msr-bench`` measures a step in the node.
 """
 
 from __future__ import annotations
@@ -79,13 +83,21 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from msr_common import cw
+from msr_common.columns import CommandColumns, NavColumns
 from msr_common.jit import njit
-from msr_common.samples import DETECTED_BY_SEQUENTIAL, CommandSample, FdiSample, NavSample
+from msr_common.samples import DETECTED_BY_SEQUENTIAL, CommandSample, FdiSample, FdiTrace, NavSample
 from msr_common.scenario import FaultType, GlrSettings
-from msr_common.wire import FAULT_TYPE_CODES, to_ns
-from msr_dynamics_node.pulses import command_arrays, pulse_integrals, pulse_table
+from msr_common.wire import FAULT_TYPE_CODES, NS, to_ns
+from msr_dynamics_node.pulses import _validity_error, pulse_integrals, pulse_table
 from msr_dynamics_node.thrusters import NO_FAULT
-from msr_fdi_node.gate import Admitted, SampleGate
+from msr_fdi_node.gate import (
+    COMMAND_READ,
+    COMMAND_UNREADABLE,
+    NO_COMMAND_GIVEN,
+    Rejected,
+    SampleGate,
+    sample_validity,
+)
 from msr_fdi_node.schemes import SchemeInputs
 from msr_fdi_node.validity import Validity
 
@@ -113,6 +125,14 @@ KIND_BOUNDARY = 0.75
 """Estimated c (excess) or ψ (deficit) at and above which a fault reads as stuck open / stuck closed:
 half-way between the campaign's 0.5 faults and the full ones (chosen)."""
 
+GAP_PERIODS = 1.5
+"""An admitted sample more than this many periods after the last one follows a gap (the filter restarts)."""
+
+_VALID = int(Validity.VALID)
+_NONFINITE = int(Validity.REJECTED_NONFINITE)
+_MISSING_PREVIOUS = int(Validity.MISSING_PREVIOUS)
+_NAV_INVALID = int(Validity.REJECTED_NAV_INVALID)
+_NS = float(NS)
 _STUCK_OPEN = FAULT_TYPE_CODES[FaultType.STUCK_OPEN]
 _STUCK_AT = FAULT_TYPE_CODES[FaultType.STUCK_AT]
 _STUCK_CLOSED = FAULT_TYPE_CODES[FaultType.STUCK_CLOSED]
@@ -224,15 +244,9 @@ def gains(P_pred: Array, phi: Array, noise_var: float) -> tuple[Array, Array, Ar
 
 # ---------------------------------------------------------------------------------------------- kernels
 @njit
-def _book_pulses(
-    keys: Ints, booked: Array, t_ns: int, ts_ns: int, t_s: float, ts: float, delay_s: float, on_s: Array, rise_s: Array
-) -> int:
-    """Book the open time (n_thr,) s of one command's pulses on the periods they fall in (the pulse model, exactly).
-
-    ``keys`` (B,) and ``booked`` (B, n_thr) are the bookings by period start stamp (ns; :data:`NO_BOOKING` for a
-    free row). The command is stamped ``t_s`` (``t_ns``); its delay, on-times and rise times are in s. Returns 0,
-    or, when there are not enough free rows (nothing booked then), the number of rows needed.
-    """
+def _periods(ts: float, delay_s: float, on_s: Array, rise_s: Array) -> int:
+    """Periods of Ts (s) that one command's pulses (delay, on-times and rise times (n_thr,), s) fall in; 0 when
+    it fires nothing."""
     fires = False
     longest = -math.inf
     for i in range(on_s.size):
@@ -240,12 +254,43 @@ def _book_pulses(
         longest = max(longest, on_s[i] + rise_s[i])
     if not fires:  # most periods fire nothing
         return 0
-    periods = math.ceil((delay_s + longest) / ts) + 1
-    free = 0
-    for key in keys:
-        free += key == NO_BOOKING
-    if free < periods:
-        return keys.size - free + periods
+    return math.ceil((delay_s + longest) / ts) + 1
+
+
+@njit
+def _rows_needed(keys: Ints, cleared: bool, periods: int) -> int:
+    """0 when the bookings ``keys`` (B,) have room for ``periods`` more (all of them when ``cleared``, about to
+    be), else the number of rows they need."""
+    free = keys.size
+    if not cleared:
+        free = 0
+        for key in keys:
+            free += key == NO_BOOKING
+    return keys.size - free + periods if free < periods else 0
+
+
+@njit
+def _book_pulses(
+    keys: Ints,
+    booked: Array,
+    periods: int,
+    t_ns: int,
+    ts_ns: int,
+    t_s: float,
+    ts: float,
+    delay_s: float,
+    on_s: Array,
+    rise_s: Array,
+) -> None:
+    """Book the open time (n_thr,) s of one command's pulses on the ``periods`` they fall in (:func:`_periods`;
+    the pulse model, exactly).
+
+    ``keys`` (B,) and ``booked`` (B, n_thr) are the bookings by period start stamp (ns; :data:`NO_BOOKING` for a
+    free row), with room for them (:func:`_rows_needed`). The command is stamped ``t_s`` (``t_ns``); its delay,
+    on-times and rise times are in s.
+    """
+    if periods == 0:
+        return
     n_thr = on_s.size
     start = np.full((1, n_thr), t_s + delay_s)
     on = np.empty((1, n_thr))
@@ -269,7 +314,6 @@ def _book_pulses(
                     break
             keys[row] = key
             booked[row] = shares[j]
-    return 0
 
 
 @njit
@@ -627,6 +671,12 @@ def estimate(
 
 
 @njit
+def _is_armed(t: float, settings: Array, counters: Ints, times: Array) -> bool:
+    """The test is active at ``t`` (s): ``arming_s`` after the filter started."""
+    return counters[STARTED] == 1 and t - times[T_START] >= settings[ARMING]
+
+
+@njit
 def _step(
     t: float,
     t_ns: int,
@@ -645,18 +695,20 @@ def _step(
     empty: Flags,
     keys: Ints,
     booked: Array,
-) -> tuple[Array, float, Array, Array, float, float, float, bool]:
+    innovation: Array,
+    excess: Array,
+    deficit: Array,
+) -> tuple[float, float, float, float, bool]:
     """One admitted sample of a started filter (module doc): filter, tracks, test, isolation, estimate.
 
     ``t`` (s) and ``t_ns``, its stamp (ns); ``lidar`` y_m (3,), m; ``R`` (3, 3) body to LVLH at ``t``.
-    Returns the innovation (3,), m, and its norm; the excess and deficit scores (n_thr,) each; the
-    statistic (NaN before armed); the magnitude and onset (NaN until declared); armed.
+    Writes the innovation (3,), m, and the excess and deficit scores (n_thr,) each. Returns the innovation's
+    norm, m; the statistic (NaN before armed); the magnitude and onset, s (NaN until declared); armed.
     """
     n_thr = cross.shape[0]
     u_bar = _delivered(keys, booked, counters[PREV_NS], settings[TS])
-    innovation, accel_lvlh, full, L, IKC, to_next, to_rho = _kalman_update(
-        model, settings, filt, counters, u_bar, -lidar
-    )
+    gamma_k, accel_lvlh, full, L, IKC, to_next, to_rho = _kalman_update(model, settings, filt, counters, u_bar, -lidar)
+    innovation[:] = gamma_k
     gamma = model_parts(model, n_thr)[1]
     _update_tracks(tracks, cross, empty, gamma, accel_lvlh, full, innovation, L, IKC, to_next, to_rho)
     filter_parts(filt)[2][:] = R
@@ -668,7 +720,7 @@ def _step(
     per_hypothesis = np.empty(n_hyp)
     for h in range(n_hyp):
         per_hypothesis[h] = np.max(llr[h])
-    armed = counters[STARTED] == 1 and t - times[T_START] >= settings[ARMING]
+    armed = _is_armed(t, settings, counters, times)
     statistic = np.max(per_hypothesis) if armed else math.nan  # no test before armed
     if not counters[DETECTED] and statistic >= settings[THRESHOLD]:
         counters[DETECTED] = 1
@@ -689,16 +741,245 @@ def _step(
             if candidate != 0 and counters[KIND_HELD] >= settings[CONFIRMATION]:
                 counters[KIND] = candidate
     norm = math.sqrt(innovation[0] * innovation[0] + innovation[1] * innovation[1] + innovation[2] * innovation[2])
-    return (
-        innovation,
-        norm,
-        per_hypothesis[:n_thr].copy(),
-        per_hypothesis[n_thr:].copy(),
-        statistic,
-        magnitude,
-        onset_estimate,
-        armed,
-    )
+    excess[:] = per_hypothesis[:n_thr]
+    deficit[:] = per_hypothesis[n_thr:]
+    return norm, statistic, magnitude, onset_estimate, armed
+
+
+@njit
+def _restart(
+    filt: Array,
+    counters: Ints,
+    times: Array,
+    keys: Ints,
+    tracks: Array,
+    cross: Array,
+    onset: Array,
+    onset_k: Ints,
+    empty: Flags,
+) -> None:
+    """A new filter and empty tests (at the first sample and after a gap), keeping the declaration and
+    isolation."""
+    filt[:] = 0.0
+    filter_parts(filt)[2][:] = np.eye(3)
+    counters[STARTED] = counters[STEADY] = counters[NEXT_K] = 0
+    times[T_START] = times[T_PREV] = math.nan
+    keys[:] = NO_BOOKING
+    tracks[:] = 0.0
+    cross[:] = 0.0
+    onset[:] = math.nan
+    onset_k[:] = 0
+    empty[:] = True
+
+
+@njit
+def declare_fault(t_s: float, counters: Ints, times: Array) -> None:
+    """Declare a fault at ``t_s`` (s) unless one is: :meth:`GlrScheme.declare` on the scheme's counters and
+    times, for a compiled loop that combines this test with another's alarm."""
+    if not counters[DETECTED]:
+        counters[DETECTED] = 1
+        times[T_DETECTION] = t_s
+
+
+(
+    OUT_VALIDITY, OUT_ARMED, OUT_DETECTED, OUT_ISOLATED, OUT_CANDIDATE, OUT_KIND, OUT_DETECTED_BY,
+) = range(7)  # fmt: skip
+"""Entries of a status's integers (:func:`glr_step`'s ``status_ints``): the validity code, armed (0/1),
+detected (0/1), the isolated thruster (0 none), the candidate thruster (0 none), the fault kind code (0 none),
+which test declared (0 or :data:`~msr_common.samples.DETECTED_BY_SEQUENTIAL`)."""
+N_STATUS_INTS = 7
+
+OUT_NORM, OUT_STATISTIC, OUT_MAGNITUDE, OUT_ONSET, OUT_DETECTION, OUT_ISOLATION = range(6)
+"""Entries of a status's floats (:func:`glr_step`'s ``status_floats``): the innovation's norm, m; the statistic;
+the magnitude; the onset estimate, s; the declaration and isolation times, s (NaN: none)."""
+N_STATUS_FLOATS = 6
+
+
+@njit
+def glr_step(
+    t_s: float,
+    nav_t_s: float,
+    lidar_m: Array,
+    q_chaser: Array,
+    q_target: Array,
+    read_code: int,
+    command: int,
+    open_rates: Array,
+    command_t_s: float,
+    pulses_read: bool,
+    on_s: Array,
+    rise_s: Array,
+    delay_s: float,
+    ts_ns: int,
+    gate_last: Array,
+    model: Array,
+    settings: Array,
+    grid: Ints,
+    filt: Array,
+    counters: Ints,
+    times: Array,
+    tracks: Array,
+    cross: Array,
+    onset: Array,
+    onset_k: Ints,
+    empty: Flags,
+    keys: Ints,
+    booked: Array,
+    residual: Array,
+    excess: Array,
+    deficit: Array,
+    status_ints: Ints,
+    status_floats: Array,
+) -> int:
+    """One NAV sample and its command through the whole scheme (module doc): checks, gap restart, bookings, the
+    filter's start or step, and the status.
+
+    Parameters
+    ----------
+    t_s, nav_t_s, lidar_m, q_chaser, q_target
+        The NAV sample's measurement and publication times, s; y_m (3,), m; Q_chs and Q_tgt (4,), scalar last
+        (:meth:`~msr_fdi_node.gate.SampleGate.read`).
+    read_code : int
+        The :class:`~msr_fdi_node.validity.Validity` code of reading the sample (``VALID``: read, the values
+        are checked here; ``REJECTED_NAV_INVALID``, ``REJECTED_NONFINITE``: not readable, arrays ignored).
+    command, open_rates, command_t_s
+        :data:`~msr_fdi_node.gate.COMMAND_READ` and the command's open rates (n_thr,) and stamp, s;
+        :data:`~msr_fdi_node.gate.COMMAND_UNREADABLE` or :data:`~msr_fdi_node.gate.NO_COMMAND_GIVEN`.
+    pulses_read, on_s, rise_s, delay_s
+        The command's on-times and rise times (n_thr,) and delay, s, could be read as such (their values are
+        checked here), and they.
+    ts_ns, gate_last, model ... booked
+        What :class:`GlrScheme` holds (:meth:`GlrScheme.parts`): Ts in ns, the gate's last admitted time (1,),
+        and the state arrays of the kernels above, advanced in place.
+    residual, excess, deficit, status_ints, status_floats
+        Outputs: the innovation (3,), m (NaN when no test ran); the excess and deficit scores (n_thr,) (zeros
+        when none ran); the status's integers (:data:`N_STATUS_INTS`,) and floats (:data:`N_STATUS_FLOATS`,).
+
+    Returns
+    -------
+    int
+        0; or, when the bookings need more rows for this command's pulses, how many (nothing done: call again
+        with more).
+    """
+    code = _VALID
+    if command != NO_COMMAND_GIVEN and (not pulses_read or _validity_error(on_s, rise_s, delay_s) != 0):
+        code = _NONFINITE  # the pulse model cannot read the command
+    elif read_code != _VALID:
+        code = read_code
+    R = np.empty((3, 3))
+    if code == _VALID:
+        code = sample_validity(
+            t_s, nav_t_s, lidar_m, q_chaser, q_target, command, open_rates, command_t_s, gate_last[0],
+            settings[TS], R,
+        )  # fmt: skip
+    tested = False
+    norm = statistic = magnitude = onset_estimate = math.nan
+    if code == _VALID:
+        gap = counters[STARTED] == 1 and t_s - times[T_PREV] > GAP_PERIODS * settings[TS]
+        periods = _periods(settings[TS], delay_s, on_s, rise_s)
+        needed = _rows_needed(keys, gap, periods)
+        if needed:
+            return needed
+        gate_last[0] = t_s
+        if gap:
+            code = _MISSING_PREVIOUS
+            _restart(filt, counters, times, keys, tracks, cross, onset, onset_k, empty)
+        t_ns = np.int64(np.rint(t_s * _NS))  # msr_common.wire.to_ns
+        _book_pulses(keys, booked, periods, t_ns, ts_ns, t_s, settings[TS], delay_s, on_s, rise_s)
+        if counters[STARTED]:
+            tested = True
+            norm, statistic, magnitude, onset_estimate, _ = _step(
+                t_s, t_ns, lidar_m, R, model, settings, grid, filt, counters, times, tracks, cross, onset,
+                onset_k, empty, keys, booked, residual, excess, deficit,
+            )  # fmt: skip
+        else:
+            _initialise(
+                t_s, t_ns, lidar_m, R, settings, filt, counters, times, tracks, cross, onset, onset_k, empty, grid
+            )
+    if not tested:
+        residual[:] = math.nan
+        excess[:] = 0.0
+        deficit[:] = 0.0
+    n_thr = cross.shape[0]
+    best = counters[BEST]
+    status_ints[OUT_VALIDITY] = code
+    status_ints[OUT_ARMED] = 1 if _is_armed(t_s, settings, counters, times) else 0
+    status_ints[OUT_DETECTED] = counters[DETECTED]
+    status_ints[OUT_ISOLATED] = counters[ISOLATED]
+    status_ints[OUT_CANDIDATE] = best % n_thr + 1 if best >= 0 else 0
+    status_ints[OUT_KIND] = counters[KIND]
+    status_ints[OUT_DETECTED_BY] = DETECTED_BY_SEQUENTIAL if counters[DETECTED] else 0
+    status_floats[OUT_NORM] = norm
+    status_floats[OUT_STATISTIC] = statistic
+    status_floats[OUT_MAGNITUDE] = magnitude
+    status_floats[OUT_ONSET] = onset_estimate
+    status_floats[OUT_DETECTION] = times[T_DETECTION]
+    status_floats[OUT_ISOLATION] = times[T_ISOLATION]
+    return 0
+
+
+@njit
+def _replay(
+    start: int,
+    measurement_t_s: Array,
+    nav_t_s: Array,
+    lidar_m: Array,
+    q_chaser: Array,
+    q_target: Array,
+    nav_valid: Flags,
+    matched: Ints,
+    command_t_s: Array,
+    open_rates: Array,
+    on_s: Array,
+    rise_s: Array,
+    delay_s: Array,
+    rates_read: bool,
+    pulses_read: bool,
+    ts_ns: int,
+    gate_last: Array,
+    model: Array,
+    settings: Array,
+    grid: Ints,
+    filt: Array,
+    counters: Ints,
+    times: Array,
+    tracks: Array,
+    cross: Array,
+    onset: Array,
+    onset_k: Ints,
+    empty: Flags,
+    keys: Ints,
+    booked: Array,
+    residual: Array,
+    excess: Array,
+    deficit: Array,
+    status_ints: Ints,
+    status_floats: Array,
+) -> tuple[int, int]:
+    """:func:`glr_step` on NAV samples ``start``.. of the columns (K rows), each with command ``matched[i]``
+    (-1: none) of the command columns; writes row i of the outputs (P = ``matched.size`` rows).
+
+    ``rates_read`` and ``pulses_read``: the command columns have the scheme's number of thrusters. Returns
+    (P, 0) when done, or (i, rows) when sample i needs more booking rows (it and the rest not done).
+    """
+    n_thr = excess.shape[1]
+    none = np.zeros(n_thr)  # the arrays of a missing command (not read)
+    for i in range(start, matched.size):
+        j = matched[i]
+        read_code = _VALID if nav_valid[i] else _NAV_INVALID
+        command, rates, t_cmd, on, rise, delay = NO_COMMAND_GIVEN, none, 0.0, none, none, 0.0
+        if j >= 0:
+            command = COMMAND_READ if rates_read else COMMAND_UNREADABLE
+            rates, t_cmd, on, rise, delay = open_rates[j], command_t_s[j], on_s[j], rise_s[j], delay_s[j]
+        needed = glr_step(
+            measurement_t_s[i], nav_t_s[i], lidar_m[i], q_chaser[i], q_target[i],
+            read_code, command, rates, t_cmd, pulses_read, on, rise, delay,
+            ts_ns, gate_last, model, settings, grid, filt, counters, times, tracks, cross, onset, onset_k,
+            empty, keys, booked, residual[i], excess[i], deficit[i], status_ints[i], status_floats[i],
+        )  # fmt: skip
+        if needed:
+            return i, needed
+    return matched.size, 0
 
 
 # ---------------------------------------------------------------------------------------------- the scheme
@@ -706,8 +987,14 @@ class GlrScheme:
     """The GLR scheme of the module doc, stepped once per NAV sample (an :class:`~msr_fdi_node.scheme.FdiScheme`).
 
     The numerics are the compiled kernels of this module; the scheme holds their state as plain arrays
-    (:attr:`x`, :attr:`P`, :attr:`tracks` ...) and turns samples into their arguments and their results
-    into :class:`~msr_common.samples.FdiSample` records.
+    (:attr:`x`, :attr:`P`, :attr:`tracks` ...) and turns samples into the arguments of :func:`glr_step` and
+    its outputs into :class:`~msr_common.samples.FdiSample` records (:meth:`step`), or a run's columns into
+    a trace (:meth:`replay`).
+
+    A compiled loop that combines this test with another (the ``paper+glr`` scheme) calls :func:`glr_step`
+    with :meth:`parts` for each sample, and :func:`declare_fault` on ``parts()`` counters and times where
+    :meth:`declare` is called between steps; a result above 0 asks for :meth:`_grow` and the same sample
+    again.
 
     Parameters
     ----------
@@ -775,8 +1062,6 @@ class GlrScheme:
         self._settings[TS] = self.ts
         self._settings[VELOCITY_VAR] = self.VELOCITY_PRIOR_MPS**2
         self._threshold = float(settings.threshold)
-        self._arming = float(self._settings[ARMING])
-        self._gap_s = 1.5 * self.ts
         self._ts_ns = to_ns(self.ts)
         self.gate = SampleGate(self.ts, self.n_thr)
 
@@ -799,6 +1084,10 @@ class GlrScheme:
         self._booked = np.zeros((self.BOOKINGS, self.n_thr))
         """Open time (n_thr,) s booked by the commands seen on each period, by the period's start stamp
         (:attr:`_keys`, ns)."""
+        self._status_ints = np.zeros(N_STATUS_INTS, dtype=np.int64)
+        self._status_floats = np.zeros(N_STATUS_FLOATS)
+        self._nan3, self._nan4 = np.full(3, math.nan), np.full(4, math.nan)
+        """What :func:`glr_step` is given for the arrays of a sample it will not read."""
         self.reset()
 
     @property
@@ -850,126 +1139,148 @@ class GlrScheme:
         self._counters[BEST] = -1
         self._counters[ISOLATED_H] = -1
         self._times[:] = math.nan
-        self._restart()
-
-    def _restart(self) -> None:
-        """A new filter and empty tests (at the first sample and after a gap)."""
-        self._filter[:] = 0.0
-        self._R_prev[:] = np.eye(3)
-        self._counters[STARTED] = self._counters[STEADY] = self._counters[NEXT_K] = 0
-        self._times[T_START] = self._times[T_PREV] = math.nan
-        self._keys[:] = NO_BOOKING
-        self.tracks[:] = 0.0
-        self.track_x[:] = 0.0
-        self.track_onset[:] = math.nan
-        self.track_onset_k[:] = 0
-        self._empty[:] = True
+        _restart(self._filter, self._counters, self._times, self._keys, *self._tracks())
 
     def armed(self, t_s: float) -> bool:
         """The test is active at ``t_s`` (``arming_s`` after the filter started)."""
-        return bool(self._counters.item(STARTED)) and t_s - self._times.item(T_START) >= self._arming
+        return bool(_is_armed(t_s, self._settings, self._counters, self._times))
+
+    def parts(self) -> tuple[object, ...]:
+        """The arguments of :func:`glr_step` after the sample's and before the outputs: Ts in ns, the gate's
+        state and the kernels' arrays (advanced in place; the bookings are replaced when they grow)."""
+        return (
+            self._ts_ns, self.gate.state, self._model, self._settings, self._grid, self._filter, self._counters,
+            self._times, *self._tracks(), self._keys, self._booked,
+        )  # fmt: skip
+
+    def _tracks(self) -> tuple[Array, Array, Array, Ints, Flags]:
+        return self.tracks, self.track_x, self.track_onset, self.track_onset_k, self._empty
+
+    def _grow(self, needed: int) -> None:
+        """At least ``needed`` booking rows (a command's pulses reach further ahead than any before)."""
+        rows = max(needed, 2 * self._keys.size)
+        keys = np.full(rows, NO_BOOKING, dtype=np.int64)
+        booked = np.zeros((rows, self.n_thr))
+        keys[: self._keys.size] = self._keys
+        booked[: self._keys.size] = self._booked
+        self._keys, self._booked = keys, booked
 
     # ------------------------------------------------------------------ step
     def step(self, nav: NavSample, command: CommandSample | None) -> FdiSample:
         """Process one NAV sample and the command stamped at its measurement instant (module doc)."""
-        pulses = None
-        if command is not None:
-            try:  # the command's on-times, rise times and delay are what the pulse model reads
-                pulses = command_arrays(command)
-            except (TypeError, ValueError):
-                t = float(nav.measurement_t_s) if isinstance(nav.measurement_t_s, (int, float)) else math.nan
-                return self._status(t, Validity.REJECTED_NONFINITE)
-        sample = self.gate.admit(nav, command)
-        if not isinstance(sample, Admitted):
-            return self._status(sample.t_s, sample.validity)
-        assert pulses is not None  # admitted: a command came
-        t = sample.t_s
-        code = Validity.VALID
-        if self._counters.item(STARTED) and t - self._times.item(T_PREV) > self._gap_s:
-            code = Validity.MISSING_PREVIOUS
-            self._restart()
-        t_ns = to_ns(t)
-        self._book(t, t_ns, *pulses)
-        lidar, R = sample.lidar_position_m, sample.body_to_lvlh
-        tracks = (self.tracks, self.track_x, self.track_onset, self.track_onset_k, self._empty)
-        if not self._counters.item(STARTED):
-            _initialise(
-                t, t_ns, lidar, R, self._settings, self._filter, self._counters, self._times, *tracks, self._grid
-            )
-            return self._status(t, code)
-        innovation, norm, excess, deficit, statistic, magnitude, onset, armed = _step(
-            t, t_ns, lidar, R, self._model, self._settings, self._grid, self._filter, self._counters, self._times,
-            *tracks, self._keys, self._booked,
-        )  # fmt: skip
-        return self._sample(t, code, innovation, norm, statistic, armed, magnitude, onset, excess, deficit)
-
-    def declare(self, t_s: float) -> None:
-        """Declare a fault at ``t_s`` (this test's own alarm, or another's that this scheme isolates)."""
-        if not self._counters[DETECTED]:
-            self._counters[DETECTED] = 1
-            self._times[T_DETECTION] = t_s
-
-    # ------------------------------------------------------------------ parts
-    def _book(self, t: float, t_ns: int, on: Array, rise: Array, delay: float) -> None:
-        """Book the open time of the command's pulses on the periods they fall in (the pulse model, exactly)."""
-        needed = _book_pulses(self._keys, self._booked, t_ns, self._ts_ns, t, self.ts, delay, on, rise)
-        if needed:  # a pulse reaching further ahead than any before: more rows, then book
-            rows = max(needed, 2 * self._keys.size)
-            keys = np.full(rows, NO_BOOKING, dtype=np.int64)
-            booked = np.zeros((rows, self.n_thr))
-            keys[: self._keys.size] = self._keys
-            booked[: self._keys.size] = self._booked
-            self._keys, self._booked = keys, booked
-            _book_pulses(self._keys, self._booked, t_ns, self._ts_ns, t, self.ts, delay, on, rise)
-
-    def _estimate(self, h: int, m: int, llr: Array, nu: Array) -> tuple[int, float, float]:
-        """Kind code, magnitude (c or ψ) and onset of hypothesis ``h`` on track ``m`` (:func:`estimate`)."""
-        return estimate(h, m, llr, nu, self.tracks, self.track_onset, self._empty, self._settings[MARGIN])
-
-    def _status(self, t: float, code: Validity) -> FdiSample:
-        """The status of a sample that ran no test (rejected, or the filter's first)."""
-        nan3 = np.full(3, math.nan)
-        zeros = np.zeros(self.n_thr)
-        return self._sample(t, code, nan3, math.nan, math.nan, self.armed(t), math.nan, math.nan, zeros, zeros.copy())
-
-    def _sample(
-        self,
-        t: float,
-        code: Validity,
-        residual: Array,
-        residual_norm: float,
-        statistic: float,
-        armed: bool,
-        magnitude: float,
-        onset: float,
-        excess: Array,
-        deficit: Array,
-    ) -> FdiSample:
-        counters, times = self._counters.tolist(), self._times.tolist()
-        detected, isolated, best = counters[DETECTED], counters[ISOLATED], counters[BEST]
+        read = self.gate.read(nav, command)
+        state = NO_COMMAND_GIVEN if command is None else COMMAND_UNREADABLE
+        if type(read) is Rejected:
+            t, read_code, sample = read.t_s, int(read.validity), (math.nan, self._nan3, self._nan4, self._nan4)
+            rates, t_cmd = self._nan3, math.nan
+        else:
+            t, nav_t, y_m, q_c, q_t, state, rates, t_cmd = read
+            read_code, sample = _VALID, (nav_t, y_m, q_c, q_t)
+        pulses_read, on, rise, delay = self._pulses(command)
+        residual, excess, deficit = np.empty(3), np.empty(self.n_thr), np.empty(self.n_thr)
+        outputs = (residual, excess, deficit, self._status_ints, self._status_floats)
+        while needed := glr_step(
+            t, *sample, read_code, state, rates, t_cmd, pulses_read, on, rise, delay, *self.parts(), *outputs
+        ):
+            self._grow(needed)
+        ints, floats = self._status_ints.tolist(), self._status_floats.tolist()
         return FdiSample.fast(
             **{
                 "t_s": t,
                 "residual": residual,
-                "residual_norm": residual_norm,
+                "residual_norm": floats[OUT_NORM],
                 "threshold": math.nan,
-                "detected": bool(detected),
+                "detected": bool(ints[OUT_DETECTED]),
                 "sigma": (0, 0, 0),
-                "isolated_thruster": isolated,
-                "confirmed": isolated != 0,
+                "isolated_thruster": ints[OUT_ISOLATED],
+                "confirmed": ints[OUT_ISOLATED] != 0,
                 "correlations": np.zeros(self.n_thr),
-                "validity": int(code),
-                "candidate": (best % self.n_thr + 1) if best >= 0 else 0,
-                "armed": armed,
-                "detection_time_s": times[T_DETECTION],
-                "isolation_time_s": times[T_ISOLATION],
-                "statistic": statistic,
+                "validity": ints[OUT_VALIDITY],
+                "candidate": ints[OUT_CANDIDATE],
+                "armed": bool(ints[OUT_ARMED]),
+                "detection_time_s": floats[OUT_DETECTION],
+                "isolation_time_s": floats[OUT_ISOLATION],
+                "statistic": floats[OUT_STATISTIC],
                 "statistic_threshold": self._threshold,
-                "detected_by": DETECTED_BY_SEQUENTIAL if detected else 0,
-                "fault_kind": counters[KIND],
-                "magnitude": magnitude,
-                "onset_estimate_s": onset,
+                "detected_by": ints[OUT_DETECTED_BY],
+                "fault_kind": ints[OUT_KIND],
+                "magnitude": floats[OUT_MAGNITUDE],
+                "onset_estimate_s": floats[OUT_ONSET],
                 "excess_scores": excess,
                 "deficit_scores": deficit,
             }
         )
+
+    def _pulses(self, command: CommandSample | None) -> tuple[bool, Array, Array, float]:
+        """Whether the command's on-times, rise times (n_thr,) and delay, s, read as such, and they (their values
+        are :func:`glr_step`'s to check)."""
+        if command is not None:
+            try:
+                on = np.asarray(command.on_times_s, dtype=np.float64)
+                rise = np.asarray(command.rise_times_s, dtype=np.float64)
+                delay = float(command.delay_s)
+            except (TypeError, ValueError):
+                pass
+            else:
+                if on.shape == rise.shape == (self.n_thr,):
+                    return True, on, rise, delay
+        return False, self._nan3, self._nan3, math.nan
+
+    def replay(self, navs: NavColumns, commands: CommandColumns, matched: Ints) -> FdiTrace:
+        """:meth:`step` on each NAV sample i of ``navs`` with command ``matched[i]`` of ``commands`` (-1: none),
+        in one compiled loop: the same statuses, as a trace, and the same state after.
+
+        ``matched`` (P,) pairs the first P NAV samples (:func:`~msr_fdi_node.gate.match_stamps`); the statuses
+        are stamped with their publication times ``navs.t_s[:P]``.
+        """
+        P, n_thr = matched.shape[0], self.n_thr
+        residual, excess, deficit = np.empty((P, 3)), np.empty((P, n_thr)), np.empty((P, n_thr))
+        ints, floats = np.empty((P, N_STATUS_INTS), dtype=np.int64), np.empty((P, N_STATUS_FLOATS))
+        columns = (
+            navs.measurement_t_s, navs.t_s, navs.lidar_position_m, navs.q_chaser, navs.q_target, navs.valid,
+            np.asarray(matched, dtype=np.int64), commands.t_s, commands.open_rates, commands.on_times_s,
+            commands.rise_times_s, commands.delay_s, commands.open_rates.shape[1:] == (n_thr,),
+            commands.on_times_s.shape[1:] == commands.rise_times_s.shape[1:] == (n_thr,),
+        )  # fmt: skip
+        done = 0
+        while True:
+            done, needed = _replay(done, *columns, *self.parts(), residual, excess, deficit, ints, floats)
+            if not needed:
+                break
+            self._grow(needed)
+        detected = ints[:, OUT_DETECTED].astype(bool)
+        isolated = ints[:, OUT_ISOLATED].copy()
+        return FdiTrace(
+            t_s=np.asarray(navs.t_s[:P], dtype=np.float64),
+            residual=residual,
+            residual_norm=floats[:, OUT_NORM].copy(),
+            threshold=np.full(P, math.nan),
+            armed=ints[:, OUT_ARMED].astype(bool),
+            detected=detected,
+            sigma=np.zeros((P, 3), dtype=np.int64),
+            candidate=ints[:, OUT_CANDIDATE].copy(),
+            isolated_thruster=isolated,
+            confirmed=isolated != 0,
+            correlations=np.zeros((P, n_thr)),
+            validity=ints[:, OUT_VALIDITY].copy(),
+            statistic=floats[:, OUT_STATISTIC].copy(),
+            statistic_threshold=np.full(P, self._threshold),
+            detected_by=ints[:, OUT_DETECTED_BY].copy(),
+            fault_kind=ints[:, OUT_KIND].copy(),
+            magnitude=floats[:, OUT_MAGNITUDE].copy(),
+            onset_estimate_s=floats[:, OUT_ONSET].copy(),
+            excess_scores=excess,
+            deficit_scores=deficit,
+            measurement_t_s=np.array(navs.measurement_t_s[:P], dtype=np.float64),
+            detection_time_s=floats[:, OUT_DETECTION].copy(),
+            isolation_time_s=floats[:, OUT_ISOLATION].copy(),
+        )
+
+    def declare(self, t_s: float) -> None:
+        """Declare a fault at ``t_s`` (this test's own alarm, or another's that this scheme isolates)."""
+        declare_fault(t_s, self._counters, self._times)
+
+    # ------------------------------------------------------------------ parts
+    def _estimate(self, h: int, m: int, llr: Array, nu: Array) -> tuple[int, float, float]:
+        """Kind code, magnitude (c or ψ) and onset of hypothesis ``h`` on track ``m`` (:func:`estimate`)."""
+        return estimate(h, m, llr, nu, self.tracks, self.track_onset, self._empty, self._settings[MARGIN])

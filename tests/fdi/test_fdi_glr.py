@@ -22,7 +22,7 @@ from msr_common.scenario import FaultType, load_scenario
 from msr_common.wire import FAULT_TYPE_CODES, to_ns
 from msr_dynamics_node.pulses import PulseTrain, command_arrays
 from msr_dynamics_node.thrusters import ThrusterFault
-from msr_fdi_node.glr import GlrScheme, _delivered
+from msr_fdi_node.glr import GlrScheme, _book_pulses, _delivered, _periods, _rows_needed
 from msr_fdi_node.schemes import scheme_from_scenario, scheme_inputs
 from msr_fdi_node.validity import Validity
 from msr_orchestrator.studies.fast_path import fly, replay_fdi
@@ -180,13 +180,24 @@ def test_pulses_reaching_many_periods_ahead_are_booked_exactly(inputs):
         on = np.where(rng.random(8) < 0.5, rng.uniform(0.015, 0.1, 8), 0.0)
         t, delay = round(k * TS, 9), rng.uniform(1.0, 3.0)
         commands.append(CommandSample(t, on / TS, on, delay, np.full(8, 0.005), np.zeros(3), np.zeros(3)))
-        glr._book(t, to_ns(t), *command_arrays(commands[-1]))
+        _book(glr, commands[-1])
     assert glr._keys.size > rows
     starts = np.round(np.arange(80) * TS, 9)
     delivered = [_delivered(glr._keys, glr._booked, to_ns(t), TS) for t in starts]
     expected = PulseTrain.from_commands(commands).mean_fractions_on_grid(np.append(starts, 8.0))
     np.testing.assert_allclose(delivered, expected, rtol=1e-12, atol=1e-12)  # the train sums 40 commands first
     assert np.sum(expected > 0) > 200
+
+
+def _book(glr, command):
+    """Book ``command``'s pulses as :func:`~msr_fdi_node.glr.glr_step` does, growing the bookings when needed."""
+    on, rise, delay = command_arrays(command)
+    periods = _periods(glr.ts, delay, on, rise)
+    if needed := _rows_needed(glr._keys, False, periods):
+        glr._grow(needed)
+    _book_pulses(
+        glr._keys, glr._booked, periods, to_ns(command.t_s), to_ns(glr.ts), command.t_s, glr.ts, delay, on, rise
+    )
 
 
 def test_statuses_are_the_records_fdi_sample_builds(inputs):
