@@ -6,7 +6,9 @@ path, which passes its times through the same stamps (:func:`through_stamp`), gi
 The codecs read and write messages by field name only, so a decoder serves an rclpy message and one
 ``rosbags`` decoded from a bag alike, and an encoder fills a message instance the caller made
 (``msr_ros.convert`` makes the rclpy ones): nothing here imports ROS. Field names and units are
-those of ``msr_interfaces/msg`` and of the standard messages named in each function.
+those of ``msr_interfaces/msg`` and of the standard messages named in each function. The graph's
+nodes skip the message objects: :mod:`msr_common.cdr` writes and reads the same messages' bytes
+directly, and is tested against these codecs; bags, reports and the live views use these.
 """
 
 from __future__ import annotations

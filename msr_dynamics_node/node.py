@@ -15,11 +15,10 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
-from msr_common import topics, wire
+from msr_common import cdr, topics, wire
 from msr_dynamics_node.world import World
 from msr_interfaces.msg import FaultTruth, ThrusterCommand
 from msr_ros import qos
-from msr_ros.convert import fault_truth_to_msg, stamp, truth_to_msgs
 from msr_ros.runtime import main_for
 from msr_ros.time_owner import TimeOwnerNode
 
@@ -36,22 +35,22 @@ class DynamicsNode(TimeOwnerNode):
         self.pub_tgt = self.publisher(Odometry, topics.TRUTH_TARGET)
         self.pub_fault = self.publisher(FaultTruth, topics.FAULT_TRUTH)
         self.pub_delivered = self.publisher(Float64MultiArray, topics.DELIVERED)
-        self.commands: dict[int, ThrusterCommand] = {}
-        self.create_subscription(ThrusterCommand, topics.THRUSTER_COMMAND, self._on_command, qos.DATA)
+        self.commands: dict[int, bytes] = {}  # CDR of each ThrusterCommand by its stamp, ns
+        self.create_subscription(ThrusterCommand, topics.THRUSTER_COMMAND, self._on_command, qos.DATA, raw=True)
         self.k = -1  # last published step; -1 before time starts
 
-    def _on_command(self, msg: ThrusterCommand) -> None:
-        self.commands[wire.stamp_ns(msg.header.stamp)] = msg
+    def _on_command(self, data: bytes) -> None:
+        self.commands[cdr.stamp_ns(data)] = data
 
     def _publish_step(self) -> None:
         t_ns = self.k * self.period_ns
-        self.pub_clock.publish(Clock(clock=stamp(t_ns)))
-        rel, tgt = truth_to_msgs(self.world.truth(), t_ns)
+        self.pub_clock.publish(cdr.encode_clock(t_ns))
+        rel, tgt = cdr.encode_truth(self.world.truth(), t_ns)
         self.pub_rel.publish(rel)
         self.pub_tgt.publish(tgt)
-        self.pub_fault.publish(fault_truth_to_msg(self.world.fault_truth(), t_ns))
+        self.pub_fault.publish(cdr.encode_fault_truth(self.world.fault_truth(), t_ns))
         if self.k > 0:
-            self.pub_delivered.publish(Float64MultiArray(data=[float(x) for x in self.world.delivered_fractions]))
+            self.pub_delivered.publish(cdr.encode_delivered(self.world.delivered_fractions))
         self.report(self.k, self.n_steps)
 
     def _step_inputs_here(self) -> bool:
@@ -74,7 +73,7 @@ class DynamicsNode(TimeOwnerNode):
                 return
             if self.due_in(wire.to_s((self.k + 1) * self.period_ns)) > 0:
                 return
-            self.world.apply(wire.command_sample(self.commands.pop(self.k * self.period_ns)))
+            self.world.apply(cdr.decode_command(self.commands.pop(self.k * self.period_ns)))
             self.world.advance()
             self.k += 1
             self._publish_step()

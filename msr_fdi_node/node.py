@@ -13,13 +13,12 @@ from __future__ import annotations
 
 import time
 
-from msr_common import topics, wire
+from msr_common import cdr, topics, wire
 from msr_fdi_node.gate import CommandMatcher
 from msr_fdi_node.scheme import FdiScheme
 from msr_fdi_node.schemes import scheme_from_scenario
 from msr_interfaces.msg import FdiStatus, NavSolution, ThrusterCommand
 from msr_ros import qos
-from msr_ros.convert import status_to_msg
 from msr_ros.runtime import MsrNode, main_for
 from msr_ros.timing import TimingLog
 
@@ -35,15 +34,15 @@ class FdiNode(MsrNode):
         self.pub = self.publisher(FdiStatus, topics.FDI_STATUS)
         self.matcher = CommandMatcher()
         self.timing = TimingLog(self._param("run.timing_file"))
-        self.create_subscription(NavSolution, topics.NAV_SOLUTION, self._on_nav, qos.DATA)
-        self.create_subscription(ThrusterCommand, topics.THRUSTER_COMMAND, self._on_command, qos.DATA)
+        self.create_subscription(NavSolution, topics.NAV_SOLUTION, self._on_nav, qos.DATA, raw=True)
+        self.create_subscription(ThrusterCommand, topics.THRUSTER_COMMAND, self._on_command, qos.DATA, raw=True)
 
-    def _on_command(self, msg: ThrusterCommand) -> None:
-        self.matcher.add_command(wire.command_sample(msg))
+    def _on_command(self, data: bytes) -> None:
+        self.matcher.add_command(cdr.decode_command(data))
         self._process()
 
-    def _on_nav(self, msg: NavSolution) -> None:
-        self.matcher.add_nav(wire.nav_sample(msg))
+    def _on_nav(self, data: bytes) -> None:
+        self.matcher.add_nav(cdr.decode_nav(data))
         self._process()
 
     def _process(self) -> None:
@@ -51,7 +50,7 @@ class FdiNode(MsrNode):
             started = time.time_ns()
             status = self.fdi.step(nav, cmd)
             core = time.time_ns() - started
-            self.pub.publish(status_to_msg(status, wire.to_ns(nav.t_s)))
+            self.pub.publish(cdr.encode_fdi_status(status, wire.to_ns(nav.t_s)))
             if self.timing.enabled:
                 self.timing.record(wire.to_ns(nav.t_s), started, core)
 

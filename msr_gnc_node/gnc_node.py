@@ -8,11 +8,10 @@ from __future__ import annotations
 
 from geometry_msgs.msg import WrenchStamped
 
-from msr_common import topics, wire
+from msr_common import cdr, topics
 from msr_gnc_node.gnc import Gnc
 from msr_interfaces.msg import NavSolution, ThrusterCommand
 from msr_ros import qos
-from msr_ros.convert import command_to_msgs
 from msr_ros.runtime import MsrNode, main_for
 
 
@@ -22,12 +21,12 @@ class GncNode(MsrNode):
         self.gnc = Gnc.from_scenario(self.scenario)
         self.pub_cmd = self.publisher(ThrusterCommand, topics.THRUSTER_COMMAND)
         self.pub_wrench = self.publisher(WrenchStamped, topics.WRENCH_COMMAND)
-        self.create_subscription(NavSolution, topics.NAV_SOLUTION, self._on_nav, qos.DATA)
+        self.create_subscription(NavSolution, topics.NAV_SOLUTION, self._on_nav, qos.DATA, raw=True)
 
-    def _on_nav(self, msg: NavSolution) -> None:
-        cmd, wrench = command_to_msgs(self.gnc.step(wire.nav_sample(msg)))
-        self.pub_cmd.publish(cmd)
-        self.pub_wrench.publish(wrench)
+    def _on_nav(self, data: bytes) -> None:
+        cmd = self.gnc.step(cdr.decode_nav(data))
+        self.pub_cmd.publish(cdr.encode_command(cmd))
+        self.pub_wrench.publish(cdr.encode_wrench(cmd))
 
 
 def main() -> None:

@@ -17,11 +17,10 @@ import time
 
 from nav_msgs.msg import Odometry
 
-from msr_common import topics, wire
+from msr_common import cdr, topics, wire
 from msr_gnc_node.nav_model import NavModel
 from msr_interfaces.msg import NavSolution
 from msr_ros import qos
-from msr_ros.convert import nav_to_msg
 from msr_ros.runtime import MsrNode, main_for
 from msr_ros.timing import TimingLog
 
@@ -34,31 +33,32 @@ class NavNode(MsrNode):
         self.end_ns = self.scenario.n_steps * self.period_ns
         self.timing = TimingLog(self._param("run.timing_file"))
         self.pub = self.publisher(NavSolution, topics.NAV_SOLUTION)
-        self.relative: dict[int, Odometry] = {}
-        self.target: dict[int, Odometry] = {}
-        self.create_subscription(Odometry, topics.TRUTH_RELATIVE, self._on_relative, qos.DATA)
-        self.create_subscription(Odometry, topics.TRUTH_TARGET, self._on_target, qos.DATA)
+        # CDR of each truth Odometry by its stamp, ns, until its pair has arrived
+        self.relative: dict[int, bytes] = {}
+        self.target: dict[int, bytes] = {}
+        self.create_subscription(Odometry, topics.TRUTH_RELATIVE, self._on_relative, qos.DATA, raw=True)
+        self.create_subscription(Odometry, topics.TRUTH_TARGET, self._on_target, qos.DATA, raw=True)
 
-    def _on_relative(self, msg: Odometry) -> None:
-        t = wire.stamp_ns(msg.header.stamp)
-        self.relative[t] = msg
+    def _on_relative(self, data: bytes) -> None:
+        t = cdr.stamp_ns(data)
+        self.relative[t] = data
         self._emit(t)
 
-    def _on_target(self, msg: Odometry) -> None:
-        t = wire.stamp_ns(msg.header.stamp)
-        self.target[t] = msg
+    def _on_target(self, data: bytes) -> None:
+        t = cdr.stamp_ns(data)
+        self.target[t] = data
         self._emit(t)
 
     def _emit(self, t_ns: int) -> None:
         if t_ns in self.relative and t_ns in self.target:
-            truth = wire.truth(self.relative.pop(t_ns), self.target.pop(t_ns))
+            truth = cdr.decode_truth(self.relative.pop(t_ns), self.target.pop(t_ns))
             if t_ns == 0:
                 for k in range(self.model.latency_steps):
-                    self.pub.publish(nav_to_msg(self.model.placeholder(wire.to_s(k * self.period_ns))))
+                    self.pub.publish(cdr.encode_nav(self.model.placeholder(wire.to_s(k * self.period_ns))))
             nav = self.model.ahead(truth)
             if wire.to_ns(nav.t_s) <= self.end_ns:
                 started = time.time_ns()
-                self.pub.publish(nav_to_msg(nav))
+                self.pub.publish(cdr.encode_nav(nav))
                 if self.timing.enabled:
                     self.timing.record(wire.to_ns(nav.t_s), started)
 

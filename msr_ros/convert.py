@@ -1,6 +1,8 @@
 """The rclpy messages of the cores' records: :mod:`msr_common.wire` filling new message instances.
 
-Only what makes an rclpy message lives here; stamps and decoding are in :mod:`msr_common.wire`.
+Only what makes an rclpy message lives here; stamps and decoding are in :mod:`msr_common.wire`. The
+graph's nodes publish :mod:`msr_common.cdr`'s bytes instead, which equal these messages serialized
+(tests/common/test_common_cdr.py); test harnesses publish these.
 """
 
 from __future__ import annotations

@@ -10,12 +10,11 @@ from __future__ import annotations
 import json
 import os
 import re
-import struct
 import sys
 from functools import cache
 from pathlib import Path
 
-from msr_common.wire import NS
+from msr_common import cdr
 
 PRIMITIVES = {
     "bool",
@@ -48,7 +47,6 @@ STAMPED_FIRST = frozenset(
     }
 )
 """Types whose CDR payload starts with a builtin_interfaces/Time (a Header, or Clock's clock)."""
-_TIME = struct.Struct("<iI")
 
 
 def import_type(type_name: str) -> type:
@@ -62,8 +60,7 @@ def log_time_ns(type_name: str, data: bytes, clock_ns: int) -> int:
     """Log time of a serialized message: its leading stamp, or ``clock_ns`` (the latest /clock) if it has none."""
     if type_name not in STAMPED_FIRST:
         return clock_ns
-    sec, nsec = _TIME.unpack_from(data, 4)  # after the 4-byte CDR encapsulation header
-    return sec * NS + nsec
+    return cdr.stamp_ns(data, type_name)
 
 
 def _share_dirs() -> list[Path]:

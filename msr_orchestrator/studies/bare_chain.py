@@ -4,7 +4,9 @@
 graph and publishes ``std_msgs/UInt8MultiArray`` payloads of the real messages' sizes on the
 same topics, in the same lockstep: the driver (dynamics) publishes the five step-k
 messages and waits for the command and the FDI status; the sink (recorder) receives
-everything and discards it. Same runtime, QoS, executor and readiness handshake as the graph.
+everything and discards it. Same runtime, QoS, executor and readiness handshake as the graph,
+and, as the graph's nodes do (:mod:`msr_common.cdr`), it publishes serialized bytes and
+subscribes raw, so neither side pays rclpy's message conversion.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+from rclpy.serialization import serialize_message
 from std_msgs.msg import String, UInt8MultiArray
 
 from msr_common import topics
@@ -19,17 +22,17 @@ from msr_common.progress import Progress, ProgressWriter
 from msr_ros import qos
 from msr_ros.runtime import MsrNode, main_for
 
-# Serialized sizes of the graph's messages, bytes (measured on the real types).
+# Serialized sizes of the graph's messages, bytes (the real types' CDR; tests/common/test_common_cdr.py).
 SIZES = {
     topics.CLOCK: 12,
     topics.TRUTH_RELATIVE: 724,
     topics.TRUTH_TARGET: 732,
-    topics.FAULT_TRUTH: 48,
+    topics.FAULT_TRUTH: 45,
     topics.DELIVERED: 84,
-    topics.NAV_SOLUTION: 128,
+    topics.NAV_SOLUTION: 125,
     topics.THRUSTER_COMMAND: 228,
     topics.WRENCH_COMMAND: 76,
-    topics.FDI_STATUS: 145,
+    topics.FDI_STATUS: 316,
 }
 DRIVER_OUT = (topics.CLOCK, topics.TRUTH_RELATIVE, topics.TRUTH_TARGET, topics.FAULT_TRUTH, topics.DELIVERED)
 RELAYS = {
@@ -40,9 +43,9 @@ RELAYS = {
 }
 
 
-def _payload(topic: str) -> UInt8MultiArray:
-    # UInt8MultiArray's own layout takes 16 bytes of the serialized size
-    return UInt8MultiArray(data=bytes(max(0, SIZES[topic] - 16)))
+def _payload(topic: str) -> bytes:
+    """The serialized ``UInt8MultiArray`` of ``topic``'s size: its own layout takes 16 bytes of it."""
+    return serialize_message(UInt8MultiArray(data=bytes(max(0, SIZES[topic] - 16))))
 
 
 class BareNode(MsrNode):
@@ -51,6 +54,7 @@ class BareNode(MsrNode):
         self.role = self.get_name()
         self.counts: dict[str, int] = {}
         self.pubs = {}
+        self.payloads: dict[str, bytes] = {}
         self.k = -1
         if self.role == topics.DYNAMICS:
             outs, ins = DRIVER_OUT, (topics.THRUSTER_COMMAND, topics.FDI_STATUS)
@@ -63,6 +67,7 @@ class BareNode(MsrNode):
         self.ins, self.outs = ins, outs
         for t in outs:
             self.pubs[t] = self.publisher(UInt8MultiArray, t)
+            self.payloads[t] = _payload(t)
         for t in ins:
             self.counts[t] = 0
             self.create_subscription(UInt8MultiArray, t, self._counter(t), qos.DATA, raw=True)
@@ -87,13 +92,13 @@ class BareNode(MsrNode):
                 while self.k + 1 < done:
                     self.k += 1
                     for t in self.outs:
-                        self.pubs[t].publish(_payload(t))
+                        self.pubs[t].publish(self.payloads[t])
 
         return on_message
 
     def _publish_step(self) -> None:
         for t in self.outs:
-            self.pubs[t].publish(_payload(t))
+            self.pubs[t].publish(self.payloads[t])
         if self._progress is not None and (self.k % 10 == 0 or self.k == self.n_steps):
             self._progress.write(Progress(self.k, self.n_steps, self.wall0, time.monotonic()))
 
