@@ -64,7 +64,7 @@ def _half_inverse(r: float) -> float:
 
 
 @njit
-def _validity_error(on_s: Array, rise_s: Array, delay_s: float) -> int:
+def validity_error(on_s: Array, rise_s: Array, delay_s: float) -> int:
     """0 when every on-time and rise time is finite and >= 0 and the delay too; else 1 (on), 2 (rise), 3 (delay)."""
     for x in on_s:
         if not (math.isfinite(x) and x >= 0.0):
@@ -193,22 +193,35 @@ def command_arrays(command: CommandSample) -> tuple[Array, Array, float]:
     ValueError
         If an array has the wrong shape or a negative or non-finite entry, or the delay is negative.
     """
-    on = np.asarray(command.on_times_s, dtype=float)
-    rise = np.asarray(command.rise_times_s, dtype=float)
-    delay = float(command.delay_s)
-    error = _validity_error(on, rise, delay) if on.shape == rise.shape == _THRUSTER_SHAPE else -1
+    on, rise, delay, shaped = command_fields(command)
+    error = validity_error(on, rise, delay) if shaped else SHAPE_ERROR
     if error != 0:
-        raise ValueError(_command_error(command, error, on, rise, delay))
+        raise_for_command(command, error)
     return on, rise, delay
 
 
 _THRUSTER_SHAPE = (N_THRUSTERS,)
+SHAPE_ERROR = -1
+"""The code of a command whose on-times or rise times are not (8,), beside those of :func:`validity_error`."""
+
+
+def command_fields(command: CommandSample) -> tuple[Array, Array, float, bool]:
+    """On-times, rise times (as float arrays) and delay, s, of one command, and whether both arrays are (8,)."""
+    on = np.asarray(command.on_times_s, dtype=float)
+    rise = np.asarray(command.rise_times_s, dtype=float)
+    return on, rise, float(command.delay_s), on.shape == rise.shape == _THRUSTER_SHAPE
+
+
+def raise_for_command(command: CommandSample, error: int) -> None:
+    """Raise the ValueError of the :func:`validity_error` code ``error`` (or :data:`SHAPE_ERROR`) of ``command``."""
+    on, rise, delay, _ = command_fields(command)
+    raise ValueError(_command_error(command, error, on, rise, delay))
 
 
 def _command_error(command: CommandSample, error: int, on: Array, rise: Array, delay: float) -> str:
-    """The message of the :func:`_validity_error` code ``error`` (-1: a wrong shape) of ``command``."""
+    """The message of the :func:`validity_error` code ``error`` (-1: a wrong shape) of ``command``."""
     prefix = f"command at t={command.t_s}:"
-    if error == -1:
+    if error == SHAPE_ERROR:
         name, a = ("on_times_s", on) if on.shape != _THRUSTER_SHAPE else ("rise_times_s", rise)
         return f"{prefix} {name} must have shape ({N_THRUSTERS},), got {a.shape}"
     if error == 3:

@@ -30,7 +30,8 @@ Compiled cores
 --------------
 The per-period work is done by compiled kernels (:func:`msr_common.jit.njit`) on plain arrays:
 :func:`derivative` (its constants are the parameter array of :func:`derivative_parameters`),
-:func:`rk4_steps`, :func:`advance_period` (pulse integrals of :mod:`msr_dynamics_node.pulses` with
+:func:`rk4_steps`, :func:`apply_command` (the command's checks and its pulses booked in the table in
+flight), :func:`advance_period` (pulse integrals of :mod:`msr_dynamics_node.pulses` with
 the eq. (30) fault, then RK4 over the substeps) and :func:`lvlh_truth`. :class:`World` holds the
 state (19,) and the pulses in flight as arrays and calls them; the node graph and the in-process
 fast path share it, so both give the same floats. The kernels keep the order of operations of the
@@ -58,7 +59,14 @@ from msr_common.samples import CommandSample, FaultSample, Truth
 from msr_common.scenario import N_THRUSTERS, InitialState, Orbit, Scenario
 from msr_dynamics_node import frames
 from msr_dynamics_node.environment import BallisticCoefficients, MarsEnvironment
-from msr_dynamics_node.pulses import book_command, command_arrays, pulse_integrals
+from msr_dynamics_node.pulses import (
+    SHAPE_ERROR,
+    book_command,
+    command_fields,
+    pulse_integrals,
+    raise_for_command,
+    validity_error,
+)
 from msr_dynamics_node.thrusters import (
     FAULT_END,
     FAULT_INDEX,
@@ -81,6 +89,21 @@ TRUTH_SIZE = 23
 ) = range(27)  # fmt: skip
 N_DERIVATIVE_PARAMETERS = _GG3 + 1
 """Length of the :func:`derivative_parameters` array."""
+
+APPLIED = 0
+"""Status of :func:`apply_command`: the command's pulses are booked. Its other statuses are the codes of
+:func:`msr_dynamics_node.pulses.validity_error` (1, 2, 3), :data:`~msr_dynamics_node.pulses.SHAPE_ERROR`
+and the three below."""
+STAMP_MISMATCH = 4
+"""Status: the command is not stamped ``t_k`` (within 1 µs)."""
+APPLIED_TWICE = 5
+"""Status: a command was already applied for this period."""
+PULSES_FULL = 6
+"""Status: the pulse table has no free row; nothing was done (grow it and apply again)."""
+NOT_APPLIED = -2
+"""``applied_for`` of :func:`apply_command` before any command was applied."""
+_NO_PULSES = np.zeros(N_THRUSTERS)
+_NO_PULSES.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -286,12 +309,12 @@ def rk4_steps(s: Array, h: float, p: Array, loads: Array) -> None:
 def advance_period(
     s: Array,
     delivered: Array,
-    p: Array,
-    load_per_fraction_T: Array,
     pulses: Array,
     n_pulses: int,
-    fault: Array,
     t_k: float,
+    p: Array,
+    load_per_fraction_T: Array,
+    fault: Array,
     period_s: float,
     step_s: float,
     substeps: int,
@@ -327,6 +350,42 @@ def advance_period(
                 acc += integ[j, i] * load_per_fraction_T[i, c]
             loads[j, c] = acc / step_s
     rk4_steps(s, step_s, p, loads)
+
+
+@njit
+def apply_command(
+    table: Array,
+    end_s: Array,
+    n_pulses: int,
+    applied_for: int,
+    k: int,
+    period_s: float,
+    t_s: float,
+    delay_s: float,
+    on_s: Array,
+    rise_s: Array,
+    shaped: bool,
+) -> tuple[int, int]:
+    """Take the command stamped ``t_s`` for period ``k`` (``t_k = k period_s``, s): checks, then its pulses booked.
+
+    The pulses in flight are the first ``n_pulses`` rows of ``table`` (4, cap, 8) and ``end_s`` (cap,)
+    (:func:`msr_dynamics_node.pulses.book_command`, which starts them at ``t_k + delay_s`` exactly, not at
+    the command's own stamp). ``applied_for`` is the period of the last command applied
+    (:data:`NOT_APPLIED` for none); ``on_s`` and ``rise_s`` (8,) s the command's on-times and rise times,
+    ``shaped`` whether it had them as (8,) arrays. Returns a status (:data:`APPLIED`, ...; see there) in the
+    order the checks are made, and the new pulse count.
+    """
+    t_k = k * period_s
+    if abs(t_s - t_k) > 1e-6:
+        return STAMP_MISMATCH, n_pulses
+    if applied_for == k:
+        return APPLIED_TWICE, n_pulses
+    error = validity_error(on_s, rise_s, delay_s) if shaped else SHAPE_ERROR
+    if error != 0:
+        return error, n_pulses
+    if n_pulses == end_s.shape[0]:
+        return PULSES_FULL, n_pulses
+    return APPLIED, book_command(table, end_s, n_pulses, t_k, delay_s, on_s, rise_s)
 
 
 @njit
@@ -441,6 +500,15 @@ class World:
         self._applied_for: int | None = None
         self._delivered = np.zeros(N_THRUSTERS)
         self._state = np.array(state, dtype=float)
+        self.advance_settings = (
+            self._params,
+            self._load_per_fraction_T,
+            self._fault,
+            self.period_s,
+            self.step_s,
+            self.substeps,
+        )
+        """The arguments of :func:`advance_period` after the period's start, fixed for the run."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, *, gravity_gradient: bool = True) -> World:
@@ -527,20 +595,43 @@ class World:
             If a command was already applied for this period.
         """
         k = self._step_index
-        t_k = k * self.period_s
-        if abs(float(command.t_s) - t_k) > 1e-6:
-            raise ValueError(f"command stamped t={command.t_s} s applied at t_k={t_k} s (step {k})")
-        if self._applied_for == k:
-            raise RuntimeError(f"a command was already applied for step {k} (t={t_k} s)")
-        on, rise, delay = command_arrays(command)
-        if self._n_pulses == self._pulse_end.size:
-            self._grow_pulses()
-        # the pulses start at t_k + delay exactly, not at the command's own stamp
-        self._n_pulses = book_command(self._pulses, self._pulse_end, self._n_pulses, t_k, delay, on, rise)
+        on, rise, delay, shaped = command_fields(command)
+        if not shaped:
+            on = rise = _NO_PULSES
+        applied_for = NOT_APPLIED if self._applied_for is None else self._applied_for
+        while True:
+            status, n = apply_command(
+                self._pulses, self._pulse_end, self._n_pulses, applied_for, k, self.period_s,
+                float(command.t_s), delay, on, rise, shaped,
+            )  # fmt: skip
+            if status != PULSES_FULL:
+                break
+            self.grow_pulses()
+        if status != APPLIED:
+            self.raise_for_apply(status, command, k)
+        self._n_pulses = n
         self._applied_for = k
 
-    def _grow_pulses(self) -> None:
-        n = self._n_pulses
+    def raise_for_apply(self, status: int, command: CommandSample, k: int) -> None:
+        """Raise the error an :func:`apply_command` status other than :data:`APPLIED` stands for, at period ``k``."""
+        t_k = k * self.period_s
+        if status == STAMP_MISMATCH:
+            raise ValueError(f"command stamped t={command.t_s} s applied at t_k={t_k} s (step {k})")
+        if status == APPLIED_TWICE:
+            raise RuntimeError(f"a command was already applied for step {k} (t={t_k} s)")
+        raise_for_command(command, status)
+
+    @property
+    def kernel_state(self) -> tuple[Array, Array, Array, Array, int]:
+        """The arrays the kernels write in place: the state (19,), the delivered fractions (8,), the pulse
+        table (4, cap, 8) and each row's end time (cap,), s, and the pulse count (the table may be replaced,
+        :meth:`grow_pulses`)."""
+        return self._state, self._delivered, self._pulses, self._pulse_end, self._n_pulses
+
+    def grow_pulses(self, n_pulses: int | None = None) -> None:
+        """Double the pulse table, keeping its first ``n_pulses`` rows (default: the rows in flight)."""
+        n = self._n_pulses if n_pulses is None else n_pulses
+        self._n_pulses = n
         table = np.zeros((4, 2 * n, N_THRUSTERS))
         table[:, :n] = self._pulses[:, :n]
         end = np.zeros(2 * n)
@@ -559,16 +650,6 @@ class World:
         if self._applied_for != k:
             raise RuntimeError(f"advance() at step {k} (t={self.t_s} s) without a command: call apply() first")
         advance_period(
-            self._state,
-            self._delivered,
-            self._params,
-            self._load_per_fraction_T,
-            self._pulses,
-            self._n_pulses,
-            self._fault,
-            k * self.period_s,
-            self.period_s,
-            self.step_s,
-            self.substeps,
+            self._state, self._delivered, self._pulses, self._n_pulses, k * self.period_s, *self.advance_settings
         )
         self._step_index = k + 1

@@ -177,6 +177,20 @@ def attitude_update(
     prune_inputs(periods, k)
 
 
+@njit
+def translation_initialize(x: Array, position_m: Array, velocity_mps: Array) -> None:
+    """Set the state ``x`` (6,) to the LVLH position (3,) m and velocity (3,) m/s (in place)."""
+    x[:3] = position_m
+    x[3:] = velocity_mps
+
+
+@njit
+def attitude_initialize(q: Array, w: Array, q_lvlh_body: Array, rate_rel_body_radps: Array) -> None:
+    """Set ``q`` (4,) to the attitude ``q_lvlh_body`` (4,) normalised and ``w`` (3,) to the relative rate, rad/s."""
+    q[:] = q_lvlh_body / norm(q_lvlh_body)
+    w[:] = rate_rel_body_radps
+
+
 # ---------------------------------------------------------------------------------- input history
 class _InputHistory:
     """Inputs per period index (zero where none was recorded), as the ring the compiled cores read.
@@ -276,8 +290,7 @@ class TranslationEstimator:
 
     def initialize(self, k: int, position_m: Array, velocity_mps: Array) -> None:
         """Set the state at period ``k`` (LVLH position (3,) m, velocity (3,) m/s)."""
-        self.state[:3] = position_m
-        self.state[3:] = velocity_mps
+        translation_initialize(self.state, np.asarray(position_m, float), np.asarray(velocity_mps, float))
         self.state_period = int(k)
 
     def record_input(self, k: int, accel_lvlh_mps2: Array) -> None:
@@ -350,9 +363,8 @@ class AttitudeEstimator:
 
     def initialize(self, k: int, q_lvlh_body: Array, rate_rel_body_radps: Array) -> None:
         """Set the state at period ``k``: attitude (4,), body rate relative to LVLH (3,) rad/s."""
-        q = np.asarray(q_lvlh_body, float)
-        self.attitude[:] = q / np.linalg.norm(q)
-        self.rate[:] = rate_rel_body_radps
+        rate = np.asarray(rate_rel_body_radps, float)
+        attitude_initialize(self.attitude, self.rate, np.asarray(q_lvlh_body, float), rate)
         self.state_period = int(k)
 
     def record_input(self, k: int, angular_accel_body_radps2: Array) -> None:

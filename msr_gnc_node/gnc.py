@@ -13,9 +13,12 @@ attitude from the quaternions and the relative rate at zero. Invalid samples (NA
 available) give a coasting command: zero rates and on-times, stamped ``t_k``; the delay and
 rise-time streams still advance so the random draws do not depend on NAV validity.
 
-One step is one call of the compiled :func:`gnc_step`, which runs the stages' own compiled
-cores in turn on their state arrays; :meth:`Gnc.step` draws the modulator's random numbers,
-checks the sample's times and builds the CommandSample.
+One step is one call of the compiled :func:`gnc_period`: the checks of the sample's times, the coast
+on an invalid sample, the estimators' initialisation on the first valid one, then :func:`gnc_step`,
+which runs the stages' own compiled cores in turn on their state arrays. :meth:`Gnc.step` draws the
+modulator's random numbers, grows an input history when the kernel asks for room, raises what a refused
+sample stands for and builds the CommandSample; the in-process fast path's compiled flight loop calls
+the same kernel on the same arrays (:attr:`Gnc.kernel_settings`, :attr:`Gnc.clock`).
 """
 
 from __future__ import annotations
@@ -37,10 +40,12 @@ from .estimation import (
     EMPTY_PERIOD,
     AttitudeEstimator,
     TranslationEstimator,
+    attitude_initialize,
     attitude_propagate,
     attitude_update,
     has_room,
     store_input,
+    translation_initialize,
     translation_propagate,
     translation_update,
 )
@@ -55,13 +60,28 @@ TRANSLATION_ESTIMATOR_BANDWIDTH_FACTOR = 8.0
 ATTITUDE_ESTIMATOR_BANDWIDTH_FACTOR = 5.0
 """Default attitude estimator bandwidth, in units of the attitude control bandwidth."""
 
-_STEP_OK = 0
-_NO_ROOM = 1
+STEP_OK = 0
+NO_ROOM = 1
 _ALLOCATION_FAILED = 2
 _MODULATION_FAILED = 3
 _INPUT_NOT_FINITE = 4
-"""Outcomes of :func:`gnc_step` (for a failed stage, its own status says why). On ``_NO_ROOM`` nothing
-was done: an input history must grow before the step (:meth:`_InputHistory.reserve`)."""
+COASTED = 5
+_NAV_OFF_GRID = 6
+_NAV_NOT_FOLLOWING = 7
+_MEASUREMENT_OFF_GRID = 8
+_MEASUREMENT_AFTER_NAV = 9
+_MEASUREMENT_TOO_OLD = 10
+"""Outcomes of :func:`gnc_period` (:data:`STEP_OK` to ``_INPUT_NOT_FINITE`` also of :func:`gnc_step`; for
+a failed stage, its own status says why). :data:`STEP_OK` and :data:`COASTED` give a command; on
+:data:`NO_ROOM` nothing was done: an input history must grow before the step (:meth:`Gnc.make_room`)."""
+_STEPPED = (STEP_OK, _ALLOCATION_FAILED, _MODULATION_FAILED, _INPUT_NOT_FINITE)
+"""The outcomes after which the estimate is that of the sample."""
+
+CLOCK_SIZE = 6
+_LAST_K, _TRANSLATION_PERIOD, _ATTITUDE_PERIOD, _MEASURED, _ROOM_PERIOD, _ROOM_OLDEST = range(CLOCK_SIZE)
+"""Entries of the clock (:data:`CLOCK_SIZE`,) int64 of :func:`gnc_period`, :data:`EMPTY_PERIOD` for none: the
+period of the last sample stepped, the estimators' state periods, the measurement period of the sample,
+and on :data:`NO_ROOM` the period to record and the oldest period still needed (:func:`has_room`)."""
 
 _ESTIMATE_SIZE = 19
 """Length of the estimate buffer: position, velocity, q_lvlh_body, rate, reference position and velocity."""
@@ -168,13 +188,11 @@ def gnc_step(
     Writes the command into ``out`` (2 k_thr + 6,): open rates, on-times s, force N and torque N m (body),
     and into ``estimate`` (19,) the estimate behind it (:class:`GncEstimate`, in field order); updates the
     stages' states in place. The other arguments are the stages' settings and state arrays, in the order
-    the kernels called here take them (:class:`Gnc` gathers them once). Returns the delay τ s, an outcome
-    (``_STEP_OK``, ...) and the failing stage's own status.
+    the kernels called here take them (:class:`Gnc` gathers them once). The input histories must have room
+    for period ``k + input_delay_steps`` (:func:`gnc_period` checks it). Returns the delay τ s, an outcome
+    (:data:`STEP_OK`, ...) and the failing stage's own status.
     """
     j = k + input_delay_steps
-    oldest = k_meas if update else EMPTY_PERIOD  # the update forgets the inputs before the measurement
-    if not (has_room(translation_periods, j, oldest) and has_room(attitude_periods, j, oldest)):
-        return np.nan, _NO_ROOM, 0
     if update:
         translation_update(
             phi,
@@ -235,7 +253,151 @@ def gnc_step(
         and store_input(attitude_values, attitude_periods, j, delivered[3:] / inertia)
     ):
         return delay, _INPUT_NOT_FINITE, 0
-    return delay, _STEP_OK, 0
+    return delay, STEP_OK, 0
+
+
+@njit
+def gnc_period(
+    t_s: float,
+    measurement_t_s: float,
+    valid: bool,
+    lidar_position_m: Array,
+    q_target: Array,
+    q_chaser: Array,
+    xi: float,
+    rise_noise: Array,
+    out: Array,
+    estimate: Array,
+    clock: Ints,
+    translation_values: Array,
+    translation_periods: Ints,
+    attitude_values: Array,
+    attitude_periods: Ints,
+    index_tol: float,
+    # translation estimator
+    phi: Array,
+    gamma: Array,
+    translation_gain: Array,
+    translation_state: Array,
+    # attitude estimator (its period is the GNC's)
+    ts: float,
+    gain_angle: float,
+    gain_rate: float,
+    attitude_state: Array,
+    rate_state: Array,
+    # guidance
+    start_position: Array,
+    axis: Array,
+    start_time_s: float,
+    capture_time_s: float,
+    distance_m: float,
+    v_far: float,
+    k_slope: float,
+    # controller
+    kp_t: float,
+    kd_t: float,
+    kp_a: float,
+    kd_a: float,
+    mass_kg: float,
+    inertia: Array,
+    cw: Array,
+    w_lvlh: Array,
+    full_rank: bool,
+    scale: Array,
+    normals_force: Array,
+    normals_torque: Array,
+    support: Array,
+    applied_scale: Array,
+    # allocator
+    matrix: Array,
+    facet_normals: Array,
+    facet_offsets: Array,
+    exact: bool,
+    u0: Array,
+    u_map: Array,
+    cand0: Array,
+    cand_map: Array,
+    an: Array,
+    h: Array,
+    rho_lambda: float,
+    # modulator
+    carry: Array,
+    min_on_time_s: float,
+    rise_time_s: float,
+    delay_state: Array,
+    delay_phi: float,
+    delay_sq: float,
+    delay_nominal_s: float,
+    delay_bound_s: float,
+    input_delay_steps: int,
+) -> tuple[float, int, int]:
+    """One GNC period from the NAV sample published at ``t_s`` (s), as received: the whole of :meth:`Gnc.step`.
+
+    NAV: publication and measurement instants s, ``valid``, y_m (3,) m, Q_tgt and Q_chs (4,). The times
+    must lie on the grid of ``ts`` (within ``index_tol`` s), increase from one sample to the next, and the
+    measurement must not be after the publication nor older than the estimators' states. An invalid
+    sample gives the coasting command (zero open rates through the modulator, whose state and streams
+    advance); the first valid one initialises the estimators (position from the LIDAR, velocity from the
+    guidance reference at the measurement instant, attitude from the quaternions, zero relative rate),
+    then :func:`gnc_step` runs. ``clock`` (:data:`CLOCK_SIZE`,) holds the periods the step reads and writes
+    (see there); the other arguments are those of :func:`gnc_step`. Returns the delay τ s, the outcome
+    (:data:`STEP_OK`, :data:`COASTED`, :data:`NO_ROOM`, ...) and the failing stage's own status.
+    """
+    k = round(t_s / ts)
+    if not abs(k * ts - t_s) <= index_tol:  # NaN is off the grid too
+        return np.nan, _NAV_OFF_GRID, 0
+    if clock[_LAST_K] != EMPTY_PERIOD and k <= clock[_LAST_K]:
+        return np.nan, _NAV_NOT_FOLLOWING, 0
+    n = carry.shape[0]
+    if not valid:
+        clock[_LAST_K] = k
+        clipped, on, delay, _ = modulate(  # zero open rates are always modulated
+            np.zeros(n), rise_noise, xi, carry, ts, min_on_time_s, rise_time_s,
+            delay_state, delay_phi, delay_sq, delay_nominal_s, delay_bound_s,
+        )  # fmt: skip
+        out[:n] = clipped
+        out[n : 2 * n] = on
+        out[2 * n :] = 0.0
+        return delay, COASTED, 0
+    k_meas = round(measurement_t_s / ts)
+    clock[_MEASURED] = k_meas
+    if not abs(k_meas * ts - measurement_t_s) <= index_tol:
+        clock[_LAST_K] = k
+        return np.nan, _MEASUREMENT_OFF_GRID, 0
+    if k_meas > k:
+        clock[_LAST_K] = k
+        return np.nan, _MEASUREMENT_AFTER_NAV, 0
+    translation_period, attitude_period = clock[_TRANSLATION_PERIOD], clock[_ATTITUDE_PERIOD]
+    update = translation_period != EMPTY_PERIOD
+    if update and (attitude_period == EMPTY_PERIOD or k_meas < translation_period or k_meas < attitude_period):
+        clock[_LAST_K] = k
+        return np.nan, _MEASUREMENT_TOO_OLD, 0
+    j = k + input_delay_steps
+    oldest = k_meas if update else EMPTY_PERIOD  # the update forgets the inputs before the measurement
+    if not (has_room(translation_periods, j, oldest) and has_room(attitude_periods, j, oldest)):
+        clock[_ROOM_PERIOD], clock[_ROOM_OLDEST] = j, oldest
+        return np.nan, NO_ROOM, 0
+    clock[_LAST_K] = k
+    if not update:
+        _, v0, _ = reference(
+            measurement_t_s, start_position, axis, start_time_s, capture_time_s, distance_m, v_far, k_slope
+        )
+        translation_initialize(translation_state, -lidar_position_m, v0)
+        attitude_initialize(attitude_state, rate_state, rotations.relative(q_target, q_chaser), np.zeros(3))
+        translation_period = attitude_period = k_meas
+    result = gnc_step(
+        lidar_position_m, q_target, q_chaser, k_meas, k, t_s, update, xi, rise_noise, out, estimate,
+        translation_period, translation_values, translation_periods, phi, gamma, translation_gain, translation_state,
+        attitude_period, attitude_values, attitude_periods, ts, gain_angle, gain_rate, attitude_state, rate_state,
+        start_position, axis, start_time_s, capture_time_s, distance_m, v_far, k_slope,
+        kp_t, kd_t, kp_a, kd_a, mass_kg, inertia, cw, w_lvlh,
+        full_rank, scale, normals_force, normals_torque, support, applied_scale,
+        matrix, facet_normals, facet_offsets, exact, u0, u_map, cand0, cand_map, an, h, rho_lambda,
+        carry, min_on_time_s, rise_time_s, delay_state, delay_phi, delay_sq, delay_nominal_s, delay_bound_s,
+        input_delay_steps,
+    )  # fmt: skip
+    clock[_TRANSLATION_PERIOD] = clock[_ATTITUDE_PERIOD] = k_meas
+    return result
 
 
 class Gnc:
@@ -269,17 +431,20 @@ class Gnc:
         self.translation = translation
         self.attitude = attitude
         self.input_delay_steps = input_delay_steps
-        self._last_k: int | None = None
         self._n = modulator.n_thrusters
-        self._estimate = np.zeros(_ESTIMATE_SIZE)
+        self.estimate_buffer = np.zeros(_ESTIMATE_SIZE)
+        """(19,) the estimate behind the last command, as :func:`gnc_period` writes it (in place)."""
         self._estimate_t: float | None = None
         self._estimate_record: GncEstimate | None = None
-        self._index_tol = 1e-6 * self.ts + 1e-9
+        self.clock = np.full(CLOCK_SIZE, EMPTY_PERIOD, dtype=np.int64)
+        """(:data:`CLOCK_SIZE`,) the periods :func:`gnc_period` reads and writes (in place)."""
         g, c, d = guidance, controller, modulator.delay
-        # The arguments of gnc_step that follow each estimator's state period and input history, fixed
-        # for the run: the state arrays among them are only ever written in place.
-        self._translation_settings = (translation.phi, translation.gamma, translation.gain, translation.state)
-        self._rest_settings = (
+        self.kernel_settings = (
+            1e-6 * self.ts + 1e-9,
+            translation.phi,
+            translation.gamma,
+            translation.gain,
+            translation.state,
             attitude.ts,
             attitude.gain_angle,
             attitude.gain_rate,
@@ -305,6 +470,8 @@ class Gnc:
             d.bound_s,
             int(input_delay_steps),
         )
+        """The arguments of :func:`gnc_period` after the input histories, fixed for the run: the state arrays
+        among them are only ever written in place."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, seed: int | None = None) -> Gnc:
@@ -338,15 +505,21 @@ class Gnc:
         if self._estimate_t is None:
             return None
         if self._estimate_record is None:
-            e = self._estimate.copy()
+            e = self.estimate_buffer.copy()
             self._estimate_record = GncEstimate(self._estimate_t, e[0:3], e[3:6], e[6:10], e[10:13], e[13:16], e[16:19])
         return self._estimate_record
 
-    def _index(self, t_s: float, what: str) -> int:
-        k = round(t_s / self.ts)
-        if abs(k * self.ts - t_s) > self._index_tol:
-            raise ValueError(f"{what}={t_s} s is not a whole number of control periods ({self.ts} s)")
-        return k
+    @property
+    def histories(self) -> tuple[Array, Ints, Array, Ints]:
+        """The input histories' arrays as :func:`gnc_period` takes them (:meth:`make_room` may replace them)."""
+        ti, ai = self.translation.inputs, self.attitude.inputs
+        return ti.values, ti.periods, ai.values, ai.periods
+
+    def make_room(self) -> None:
+        """Grow the input histories as the clock's room request says (after :data:`NO_ROOM`)."""
+        j, oldest = int(self.clock[_ROOM_PERIOD]), int(self.clock[_ROOM_OLDEST])
+        self.translation.inputs.reserve(j, oldest)
+        self.attitude.inputs.reserve(j, oldest)
 
     def coast(self, t_s: float) -> CommandSample:
         """Zero command for the period starting at ``t_s`` (delay and rise-time streams advance)."""
@@ -361,47 +534,22 @@ class Gnc:
         ValueError : if the sample's times are not on the control grid, do not increase, or
             the measurement is later than the publication.
         """
-        k = self._index(nav.t_s, "nav.t_s")
-        if self._last_k is not None and k <= self._last_k:
-            raise ValueError(f"nav.t_s={nav.t_s} s does not follow the previous step at period {self._last_k}")
-        self._last_k = k
-        if not nav.valid:
-            return self.coast(nav.t_s)
-        km = self._index(nav.measurement_t_s, "nav.measurement_t_s")
-        if km > k:
-            raise ValueError(f"nav.measurement_t_s={nav.measurement_t_s} is after nav.t_s={nav.t_s}")
-        tr, at = self.translation, self.attitude
+        xi, rise = self.modulator.delay.draw(), self.modulator.draw_rise_noise()
         lidar = np.asarray(nav.lidar_position_m, dtype=float)
         q_target, q_chaser = np.asarray(nav.q_target, dtype=float), np.asarray(nav.q_chaser, dtype=float)
-        update = tr.state_period is not None
-        if update:
-            if at.state_period is None or km < tr.state_period or km < at.state_period:
-                tr.check_update(km)  # raises
-                at.check_update(km)
-        else:
-            _, v0, _ = self.guidance.reference(nav.measurement_t_s)
-            tr.initialize(km, -lidar, v0)
-            at.initialize(km, rotations.relative(q_target, q_chaser), np.zeros(3))
-        xi, rise = self.modulator.delay.draw(), self.modulator.draw_rise_noise()
-        n = self._n
-        out = np.empty(2 * n + 6)
+        out = np.empty(2 * self._n + 6)
         t_s = float(nav.t_s)
+        clock = self.load_clock()
         while True:
-            ti, ai = tr.inputs, at.inputs
-            delay, outcome, status = gnc_step(
-                lidar, q_target, q_chaser, km, k, t_s, update, xi, rise, out, self._estimate,
-                tr.state_period, ti.values, ti.periods, *self._translation_settings,
-                at.state_period, ai.values, ai.periods, *self._rest_settings,
+            delay, outcome, status = gnc_period(
+                t_s, float(nav.measurement_t_s), bool(nav.valid), lidar, q_target, q_chaser, xi, rise, out,
+                self.estimate_buffer, clock, *self.histories, *self.kernel_settings,
             )  # fmt: skip
-            if outcome != _NO_ROOM:
+            if outcome != NO_ROOM:
                 break
-            j, oldest = k + self.input_delay_steps, km if update else EMPTY_PERIOD
-            ti.reserve(j, oldest)
-            ai.reserve(j, oldest)
-        tr.state_period = at.state_period = km
-        self._estimate_t, self._estimate_record = t_s, None
-        if outcome != _STEP_OK:
-            self._raise(outcome, status, out)
+            self.make_room()
+        self.settle(outcome, status, nav, out)
+        n = self._n
         return CommandSample(
             t_s=t_s,
             open_rates=out[:n],
@@ -412,10 +560,52 @@ class Gnc:
             torque_body_nm=out[2 * n + 3 :],
         )
 
-    def _raise(self, outcome: int, status: int, out: Array) -> None:
-        n = self._n
+    def load_clock(self) -> Ints:
+        """:attr:`clock` with the estimators' state periods (either may have been set directly), for
+        :func:`gnc_period`."""
+        self.clock[_TRANSLATION_PERIOD] = _period(self.translation.state_period)
+        self.clock[_ATTITUDE_PERIOD] = _period(self.attitude.state_period)
+        return self.clock
+
+    def settle(self, outcome: int, status: int, nav: NavSample, out: Array) -> None:
+        """After :func:`gnc_period` stepped ``nav`` into ``out``: the estimators' periods and the estimate's
+        time from the clock, and the error a refused sample stands for raised."""
+        tr, at = self.translation, self.attitude
+        tr.state_period = _optional(self.clock[_TRANSLATION_PERIOD])
+        at.state_period = _optional(self.clock[_ATTITUDE_PERIOD])
+        if outcome in _STEPPED:
+            self._estimate_t, self._estimate_record = float(nav.t_s), None
+        if outcome not in (STEP_OK, COASTED):
+            self._raise(outcome, status, nav, out)
+
+    def _raise(self, outcome: int, status: int, nav: NavSample, out: Array) -> None:
+        n, last_k = self._n, _optional(self.clock[_LAST_K])
+        if outcome == _NAV_OFF_GRID:
+            self._raise_off_grid(nav.t_s, "nav.t_s")
+        if outcome == _NAV_NOT_FOLLOWING:
+            raise ValueError(f"nav.t_s={nav.t_s} s does not follow the previous step at period {last_k}")
+        if outcome == _MEASUREMENT_OFF_GRID:
+            self._raise_off_grid(nav.measurement_t_s, "nav.measurement_t_s")
+        if outcome == _MEASUREMENT_AFTER_NAV:
+            raise ValueError(f"nav.measurement_t_s={nav.measurement_t_s} is after nav.t_s={nav.t_s}")
+        if outcome == _MEASUREMENT_TOO_OLD:
+            k_meas = int(self.clock[_MEASURED])
+            self.translation.check_update(k_meas)  # raises
+            self.attitude.check_update(k_meas)
         if outcome == _ALLOCATION_FAILED:
             allocation.raise_for_status(status, out[2 * n :])
         if outcome == _MODULATION_FAILED:
             modulator.raise_for_status(status, out[:n])
-        raise ValueError(f"the impulse delivered over period {self._last_k} is not finite")
+        raise ValueError(f"the impulse delivered over period {last_k} is not finite")
+
+    def _raise_off_grid(self, t_s: float, what: str) -> None:
+        round(t_s / self.ts)  # raises for inf and NaN, as a period index of them would
+        raise ValueError(f"{what}={t_s} s is not a whole number of control periods ({self.ts} s)")
+
+
+def _period(k: int | None) -> int:
+    return EMPTY_PERIOD if k is None else k
+
+
+def _optional(k: np.int64) -> int | None:
+    return None if k == EMPTY_PERIOD else int(k)

@@ -183,6 +183,10 @@ class BoundedDelay:
         """The standard normal draw of the next period (advances the stream)."""
         return float(self._rng.standard_normal())
 
+    def draws(self, periods: int) -> Array:
+        """The draws (periods,) of the next ``periods`` periods: the numbers of as many :meth:`draw` calls."""
+        return self._rng.standard_normal(periods)
+
     def next(self) -> float:
         """Delay τ (s) of the next period."""
         return delay_next(self.state, self.draw(), self.phi, self.sq, self.nominal_s, self.bound_s)
@@ -229,10 +233,13 @@ class PulseModulator:
         )
         """The state and settings arguments of :func:`modulate` after the draws, in order."""
 
-    def draw_rise_noise(self) -> Array:
-        """The rise-time variations (k,) s of the next period, uniform in ± the uncertainty (advances the stream)."""
+    def draw_rise_noise(self, periods: int | None = None) -> Array:
+        """The rise-time variations (k,) s of the next period, uniform in ± the uncertainty (advances the stream).
+
+        With ``periods``, those of the next ``periods`` periods (periods, k): the numbers of as many calls.
+        """
         a = self.rise_time_uncertainty_s
-        return self._rng_rise.uniform(-a, a, self.n_thrusters)
+        return self._rng_rise.uniform(-a, a, self.n_thrusters if periods is None else (periods, self.n_thrusters))
 
     def _rates(self, open_rates: Array) -> Array:
         u = np.asarray(open_rates, dtype=float)

@@ -15,15 +15,18 @@ Measurement models (paper eq. 28 and section 3.3, uniform noise per industrial s
   vector uniform in ``±quaternion_noise_deg`` per axis (body or LVLH axes respectively).
 
 Random streams (``msr_common.random_streams.stream``): ``nav.lidar``, ``nav.q_chaser``,
-``nav.q_target``; one draw of 3 numbers per stream per valid sample.
+``nav.q_target``; one draw of 3 numbers per stream per sample (placeholders included: the truth is
+measured from the first step).
 
-The measurement arithmetic is compiled (:func:`measure`); :class:`NavModel` draws the noise and
-holds the latency FIFO.
+One sample is one call of the compiled :func:`sample_step` (the time and finiteness checks, the
+measurement of :func:`measure` and the latency FIFO, a ring of ``L + 1`` rows); :class:`NavModel` draws
+the noise, holds the ring and raises what a refused sample stands for (:func:`raise_for_status`). The
+in-process fast path's compiled flight loop calls the same kernel on the same arrays.
 """
 
 from __future__ import annotations
 
-from collections import deque
+import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,6 +41,25 @@ from msr_common.scenario import Scenario
 Array = NDArray[np.float64]
 
 _IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
+
+ROW_SIZE = 12
+"""Length of a measurement row: measurement time s, LIDAR ``y_m`` (3,) m, ``Q_chs`` (4,), ``Q_tgt`` (4,)."""
+
+NAV_OK = 0
+"""Status of :func:`measured` and :func:`sample_step`: the sample was made."""
+TIME_NOT_INCREASING = 1
+"""Status: the truth's time does not follow the previous sample's."""
+TRUTH_NOT_FINITE = 2
+"""Status: the truth holds non-finite position or attitude."""
+
+
+def raise_for_status(status: int, t_s: float, last_t_s: float) -> None:
+    """Raise the error a :func:`measured` status other than :data:`NAV_OK` stands for (truth at ``t_s``, s;
+    previous sample at ``last_t_s``)."""
+    if status == TIME_NOT_INCREASING:
+        raise ValueError(f"truth.t_s={t_s} does not follow the previous sample at t={last_t_s}")
+    if status == TRUTH_NOT_FINITE:
+        raise ValueError(f"truth at t={t_s} holds non-finite position or attitude")
 
 
 @njit
@@ -70,6 +92,93 @@ def measure(
     return finite
 
 
+@njit
+def measured(
+    t_s: float,
+    position_lvlh_m: Array,
+    q_inertial_lvlh: Array,
+    q_lvlh_body: Array,
+    lidar_noise_m: Array,
+    chaser_noise_rad: Array,
+    target_noise_rad: Array,
+    last_t: Array,
+    row: Array,
+) -> int:
+    """The measurement of the truth at ``t_s`` (s) into ``row`` (:data:`ROW_SIZE`,), with its checks.
+
+    Truth and noise draws as :func:`measure`. ``last_t`` (1,) holds the time of the previous measurement
+    (NaN before the first) and becomes ``t_s``. Returns :data:`NAV_OK`, or :data:`TIME_NOT_INCREASING`
+    (nothing measured) or :data:`TRUTH_NOT_FINITE` (``row`` then meaningless, ``last_t`` unchanged).
+    """
+    if not math.isnan(last_t[0]) and not t_s > last_t[0]:
+        return TIME_NOT_INCREASING
+    finite = measure(
+        position_lvlh_m, q_inertial_lvlh, q_lvlh_body, lidar_noise_m, chaser_noise_rad, target_noise_rad, row[1:]
+    )
+    if not finite:
+        return TRUTH_NOT_FINITE
+    row[0] = t_s
+    last_t[0] = t_s
+    return NAV_OK
+
+
+@njit
+def placeholder_row(t_s: float, latency_s: float, row: Array) -> None:
+    """The row (:data:`ROW_SIZE`,) of the invalid sample published at ``t_s`` (s) while no measurement is
+    ``latency_s`` old yet: measured at ``t_s - latency_s``, zero position, identity quaternions."""
+    row[:] = 0.0
+    row[0] = t_s - latency_s
+    row[7] = 1.0
+    row[11] = 1.0
+
+
+@njit
+def sample_step(
+    t_s: float,
+    position_lvlh_m: Array,
+    q_inertial_lvlh: Array,
+    q_lvlh_body: Array,
+    lidar_noise_m: Array,
+    chaser_noise_rad: Array,
+    target_noise_rad: Array,
+    latency_s: float,
+    fifo: Array,
+    ring: NDArray[np.int64],
+    last_t: Array,
+    out: Array,
+) -> tuple[int, bool]:
+    """The NAV sample published at ``t_s`` (s) from the truth at ``t_s`` and the FIFO of the last ``L`` ones.
+
+    The truth is measured (:func:`measured`: truth, noise draws and ``last_t`` as there) into the ``fifo``
+    (L+1, :data:`ROW_SIZE`), a ring whose oldest row and row count are ``ring`` (2,) (both updated in
+    place). Once more than ``L`` rows are held the oldest is taken out into ``out`` (:data:`ROW_SIZE`,):
+    the sample measured ``L`` periods earlier; before, ``out`` is the placeholder (:func:`placeholder_row`).
+    Returns the :func:`measured` status and whether the sample is valid.
+    """
+    cap = fifo.shape[0]
+    status = measured(
+        t_s,
+        position_lvlh_m,
+        q_inertial_lvlh,
+        q_lvlh_body,
+        lidar_noise_m,
+        chaser_noise_rad,
+        target_noise_rad,
+        last_t,
+        fifo[(ring[0] + ring[1]) % cap],
+    )
+    if status != NAV_OK:
+        return status, False
+    ring[1] += 1
+    if ring[1] < cap:
+        placeholder_row(t_s, latency_s, out)
+        return NAV_OK, False
+    out[:] = fifo[ring[0]]
+    ring[0] = (ring[0] + 1) % cap
+    ring[1] -= 1
+    return NAV_OK, True
+
+
 class NavModel:
     """Noisy, delayed NAV solution from the truth (one object per run).
 
@@ -92,9 +201,12 @@ class NavModel:
         self._rng_lidar = stream(seed, "nav.lidar")
         self._rng_q_chaser = stream(seed, "nav.q_chaser")
         self._rng_q_target = stream(seed, "nav.q_target")
-        self._fifo: deque[tuple[float, Array, Array, Array]] = deque()
-        """Measurements waiting for their publication: (measurement time s, y_m, Q_chs, Q_tgt)."""
-        self._last_t: float | None = None
+        self.fifo = np.zeros((self.latency_steps + 1, ROW_SIZE))
+        """(L+1, :data:`ROW_SIZE`) measurements waiting for their publication, a ring (:func:`sample_step`)."""
+        self.ring = np.zeros(2, dtype=np.int64)
+        """(2,) the ring's oldest row and row count (written in place)."""
+        self.last_t = np.full(1, np.nan)
+        """(1,) time of the last measurement, s, NaN before the first (written in place)."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, seed: int | None = None) -> NavModel:
@@ -108,18 +220,22 @@ class NavModel:
             s.seed if seed is None else seed,
         )
 
-    def _measure(self, truth: Truth) -> tuple[Array, Array, Array, bool]:
+    def draw_noise(self, periods: int | None = None) -> tuple[Array, Array, Array]:
+        """The noise of the next sample: LIDAR m, chaser and target rotation vectors rad, each (3,) (advances
+        the streams). With ``periods``, those of the next ``periods`` samples (periods, 3): the numbers of as
+        many calls."""
         h, hq = self.lidar_noise_m, self.quaternion_noise_rad
-        out = np.empty(11)  # one fresh buffer per sample: the three outputs are views of it
-        finite = measure(
-            truth.position_lvlh_m,
-            truth.q_inertial_lvlh,
-            truth.q_lvlh_body,
-            self._rng_lidar.uniform(-h, h, 3),
-            self._rng_q_chaser.uniform(-hq, hq, 3),
-            self._rng_q_target.uniform(-hq, hq, 3),
-            out,
+        shape = 3 if periods is None else (periods, 3)
+        return (
+            self._rng_lidar.uniform(-h, h, shape),
+            self._rng_q_chaser.uniform(-hq, hq, shape),
+            self._rng_q_target.uniform(-hq, hq, shape),
         )
+
+    def _measure(self, truth: Truth) -> tuple[Array, Array, Array, bool]:
+        lidar, chaser, target = self.draw_noise()
+        out = np.empty(11)  # one fresh buffer per sample: the three outputs are views of it
+        finite = measure(truth.position_lvlh_m, truth.q_inertial_lvlh, truth.q_lvlh_body, lidar, chaser, target, out)
         return out[0:3], out[3:7], out[7:11], finite
 
     def measure(self, truth: Truth) -> tuple[Array, Array, Array]:
@@ -129,25 +245,9 @@ class NavModel:
 
     def placeholder(self, t_s: float) -> NavSample:
         """The invalid sample published at ``t_s`` while no measurement is old enough yet."""
-        return NavSample(
-            t_s=t_s,
-            measurement_t_s=t_s - self.latency_s,
-            lidar_position_m=np.zeros(3),
-            q_chaser=_IDENTITY.copy(),
-            q_target=_IDENTITY.copy(),
-            valid=False,
-        )
-
-    def _measured(self, truth: Truth) -> tuple[float, Array, Array, Array]:
-        """(measurement time, y_m, Q_chs, Q_tgt) of ``truth``; checks it as :meth:`ahead` says."""
-        t = float(truth.t_s)
-        if self._last_t is not None and not t > self._last_t:
-            raise ValueError(f"truth.t_s={t} does not follow the previous sample at t={self._last_t}")
-        y_m, q_chaser, q_target, finite = self._measure(truth)
-        if not finite:
-            raise ValueError(f"truth at t={t} holds non-finite position or attitude")
-        self._last_t = t
-        return t, y_m, q_chaser, q_target
+        row = np.empty(ROW_SIZE)
+        placeholder_row(float(t_s), self.latency_s, row)
+        return _sample(float(t_s), row, False)
 
     def ahead(self, truth: Truth) -> NavSample:
         """The NAV solution measuring ``truth``, to be published ``latency_s`` later.
@@ -159,10 +259,19 @@ class NavModel:
         Raises
         ------
         ValueError : if ``truth.t_s`` does not increase from one call to the next, or the
-            truth holds non-finite values (its noise is drawn all the same).
+            truth holds non-finite values (the noise is drawn all the same).
         """
-        t, y_m, q_chaser, q_target = self._measured(truth)
-        return NavSample(t + self.latency_s, t, y_m, q_chaser, q_target, True)
+        t = float(truth.t_s)
+        lidar, chaser, target = self.draw_noise()
+        row = np.empty(ROW_SIZE)  # one fresh buffer per sample: the record's arrays are views of it
+        last_t = float(self.last_t[0])
+        status = measured(
+            t, truth.position_lvlh_m, truth.q_inertial_lvlh, truth.q_lvlh_body, lidar, chaser, target,
+            self.last_t, row,
+        )  # fmt: skip
+        if status != NAV_OK:
+            raise_for_status(status, t, last_t)
+        return _sample(t + self.latency_s, row, True)
 
     def sample(self, truth: Truth) -> NavSample:
         """NAV solution published at ``truth.t_s``, measured ``latency_steps`` periods earlier.
@@ -171,8 +280,19 @@ class NavModel:
         ------
         ValueError : as :meth:`ahead`.
         """
-        self._fifo.append(self._measured(truth))
-        if len(self._fifo) <= self.latency_steps:
-            return self.placeholder(float(truth.t_s))
-        t_m, y_m, q_chaser, q_target = self._fifo.popleft()
-        return NavSample(float(truth.t_s), t_m, y_m, q_chaser, q_target, True)
+        t = float(truth.t_s)
+        lidar, chaser, target = self.draw_noise()
+        row = np.empty(ROW_SIZE)
+        last_t = float(self.last_t[0])
+        status, valid = sample_step(
+            t, truth.position_lvlh_m, truth.q_inertial_lvlh, truth.q_lvlh_body, lidar, chaser, target,
+            self.latency_s, self.fifo, self.ring, self.last_t, row,
+        )  # fmt: skip
+        if status != NAV_OK:
+            raise_for_status(status, t, last_t)
+        return _sample(t, row, valid)
+
+
+def _sample(t_s: float, row: Array, valid: bool) -> NavSample:
+    """The record of a measurement row (:data:`ROW_SIZE`,) published at ``t_s``; its arrays are views of ``row``."""
+    return NavSample(t_s, float(row[0]), row[1:4], row[4:8], row[8:12], valid)

@@ -7,19 +7,22 @@ command. Times go through the same integer-nanosecond stamps as the messages, an
 lose their wrench as they do on the wire (the dynamics never reads it), so for the same
 scenario and seed the FDI statuses equal the graph's bit for bit, whichever scheme
 ``fdi.scheme`` names (the FDI node builds it the same way, :mod:`msr_fdi_node.schemes`).
+
+The flight is one compiled loop over the steps (:mod:`msr_orchestrator.studies.flight_loop`) calling
+the per-step kernels the nodes' objects call, on those objects' arrays.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
 
-from msr_common import rotations, wire
+from msr_common import wire
 from msr_common.columns import CommandColumns, NavColumns
-from msr_common.samples import CommandSample, FdiSample, FdiTrace, NavSample, Truth
+from msr_common.samples import CommandSample, FdiSample, FdiTrace, NavSample
 from msr_common.scenario import Scenario
 from msr_dynamics_node.world import World
 from msr_fdi_node.design import Design
@@ -30,8 +33,7 @@ from msr_fdi_node.scheme import FdiScheme
 from msr_fdi_node.schemes import scheme_from_scenario
 from msr_gnc_node.gnc import Gnc
 from msr_gnc_node.nav_model import NavModel
-
-IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
+from msr_orchestrator.studies.flight_loop import fly_columns
 
 
 @dataclass
@@ -88,31 +90,16 @@ class FdiRun:
 
 
 def fly(scenario: Scenario) -> Flight:
-    """Fly ``scenario`` to its end with the dynamics, NAV and GNC cores of the node graph."""
+    """Fly ``scenario`` to its end with the dynamics, NAV and GNC cores of the node graph.
+
+    One compiled loop over the steps (:func:`msr_orchestrator.studies.flight_loop.fly_columns`) on the
+    objects the nodes step, so the flight is theirs bit for bit.
+    """
     world = World.from_scenario(scenario)
     nav_model = NavModel.from_scenario(scenario)
     gnc = Gnc.from_scenario(scenario)
-    n = scenario.n_steps
     period_ns = wire.to_ns(scenario.time.control_period_s)
-    t = np.arange(n + 1) * period_ns / wire.NS
-    pos = np.empty((n + 1, 3))
-    vel = np.empty((n + 1, 3))
-    att = np.empty(n + 1)
-    navs: list[NavSample] = []
-    commands: list[CommandSample] = []
-    for k in range(n + 1):
-        truth: Truth = replace(world.truth(), t_s=wire.to_s(k * period_ns))
-        nav = wire.nav_as_received(nav_model.sample(truth))
-        sent = wire.command_as_received(gnc.step(nav))
-        navs.append(nav)
-        commands.append(sent)
-        pos[k] = truth.position_lvlh_m
-        vel[k] = truth.velocity_lvlh_mps
-        att[k] = np.degrees(rotations.angle_between(truth.q_lvlh_body, IDENTITY))
-        if k < n:
-            world.apply(sent)
-            world.advance()
-    return Flight(scenario, t, pos, vel, att, NavColumns.of(navs), CommandColumns.of(commands))
+    return Flight(scenario, *fly_columns(world, nav_model, gnc, scenario.n_steps, period_ns))
 
 
 def replay_fdi(flight: Flight, fdi: FdiScheme) -> FdiRun:
