@@ -41,11 +41,15 @@ so the initial velocity error transient cannot declare a fault.
 
 Compiled step
 -------------
-Everything up to the decision — the gate's checks, the rotation, the generator, the gaps, the
-window and the decision (32) — is one compiled kernel, :func:`fdi_step`, on the arrays the parts
-hold (each part's own kernels, called from it); after the declaration the rule's kernel names
-σ(k). The Python left per sample reads the records (:meth:`SampleGate.read`), latches the
-isolation and builds the :class:`~msr_common.samples.FdiSample`.
+A sample's whole processing is one compiled kernel, :func:`fdi_sample`: the gate's checks, the
+rotation, the generator, the gaps, the window and the decision (32) (:func:`fdi_step`, on the
+arrays the parts hold, with each part's own kernels), then the rule, by its code
+(:func:`~msr_fdi_node.isolation.rule_isolate`), and the confirmation (34)
+(:func:`~msr_fdi_node.isolation.confirm`). :meth:`Fdi.step` reads the records
+(:meth:`SampleGate.read`), calls it once and builds the :class:`~msr_common.samples.FdiSample`
+from what it returns; :meth:`Fdi.replay` runs a whole flight's columns through it in one compiled
+loop, :func:`fdi_replay`, which writes the :class:`~msr_common.samples.FdiTrace` columns. Both
+advance the same state arrays, so stepping can go on after a replay.
 
 Isolation windows
 -----------------
@@ -64,18 +68,21 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from msr_common.columns import CommandColumns, NavColumns
 from msr_common.jit import njit
-from msr_common.samples import DETECTED_BY_THRESHOLD, CommandSample, FdiSample, NavSample
+from msr_common.samples import DETECTED_BY_THRESHOLD, CommandSample, FdiSample, FdiTrace, NavSample
 from msr_common.scenario import FdiSettings, Scenario
 from msr_fdi_node.decision import DETECTION_TIME, T_START, Decision, decide, is_armed
 from msr_fdi_node.design import Design, cached_design, design_inputs
-from msr_fdi_node.gate import Rejected, SampleGate, sample_validity
+from msr_fdi_node.gate import COMMAND_READ, NO_COMMAND_GIVEN, Rejected, SampleGate, nav_validity, sample_validity
 from msr_fdi_node.isolation import (
     ConfirmationWindow,
     CorrelationRule,
     DirectionRule,
     IsolationRule,
     SlidingWindow,
+    confirm,
+    rule_isolate,
     window_clear,
     window_push,
 )
@@ -84,9 +91,13 @@ from msr_fdi_node.validity import Validity
 
 Array = NDArray[np.float64]
 Ints = NDArray[np.int64]
+Flags = NDArray[np.bool_]
 
 _VALID = int(Validity.VALID)
 _MISSING_PREVIOUS = int(Validity.MISSING_PREVIOUS)
+
+ISOLATED, CANDIDATE, SIGMA = 0, 1, 2
+"""Indices in :attr:`Fdi.isolation`: the latched confirmed thruster, σ(k), and σ_1..σ_3 from :data:`SIGMA` on."""
 
 
 def isolation_rule(settings: FdiSettings, design: Design) -> IsolationRule:
@@ -130,6 +141,7 @@ def _initialise(
 
 @njit
 def fdi_step(
+    read_code: int,
     t_s: float,
     nav_t_s: float,
     lidar_m: Array,
@@ -168,7 +180,9 @@ def fdi_step(
 ) -> tuple[int, float, bool, bool, float]:
     """One NAV sample through the gate, the generator (14), the window and the decision (32) (module doc).
 
-    The first eight arguments are :meth:`SampleGate.read`'s. Then what :class:`Fdi` builds once
+    ``read_code`` is the verdict of reading the sample: ``VALID`` when it was read, else the code of the
+    rejection (the sample's numbers are then not read). The next eight arguments are :meth:`SampleGate.read`'s.
+    Then what :class:`Fdi` builds once
     (``Fdi.parts``): the parts' arrays, advanced in place — ``gate_last`` (1,) the gate's last admitted
     time, ``body_to_lvlh`` (3, 3) receives R(Q_tgt, Q_chs), ``u_last`` (3,) the last LVLH force, N,
     Φ … ``neg_D_y_inv`` and ``z``, ``r`` (3,) the generator's (:mod:`~msr_fdi_node.residual_generator`),
@@ -179,9 +193,21 @@ def fdi_step(
     -------
     (validity code, ‖r(k)‖₂ (NaN if rejected), armed, detected, detection time (NaN if none))
     """
-    code = sample_validity(
-        t_s, nav_t_s, lidar_m, q_chaser, q_target, command, open_rates, command_t_s, gate_last[0], ts_s, body_to_lvlh
-    )
+    code = read_code
+    if code == _VALID:
+        code = sample_validity(
+            t_s,
+            nav_t_s,
+            lidar_m,
+            q_chaser,
+            q_target,
+            command,
+            open_rates,
+            command_t_s,
+            gate_last[0],
+            ts_s,
+            body_to_lvlh,
+        )
     if code != _VALID:
         armed = is_armed(t_s, decision[T_START], arming_s)
         return code, math.nan, armed, not np.isnan(decision[DETECTION_TIME]), decision[DETECTION_TIME]
@@ -210,6 +236,163 @@ def fdi_step(
         window_push(ring, sums, hist, ints, r, open_rates, recompute_every)
     detected = not np.isnan(decision[DETECTION_TIME])
     return code, norm, is_armed(t_s, decision[T_START], arming_s), detected, decision[DETECTION_TIME]
+
+
+@njit
+def fdi_sample(
+    read_code: int,
+    t_s: float,
+    nav_t_s: float,
+    lidar_m: Array,
+    q_chaser: Array,
+    q_target: Array,
+    command: int,
+    open_rates: Array,
+    command_t_s: float,
+    parts: tuple,
+    settings: tuple,
+    rule: tuple,
+    isolating: tuple,
+    residual: Array,
+) -> tuple[int, float, bool, bool, float, int, int, int, bool, float]:
+    """One NAV sample's whole processing (module doc): :func:`fdi_step`, then the rule and the confirmation (34).
+
+    Parameters
+    ----------
+    read_code, t_s ... command_t_s
+        :func:`fdi_step`'s first nine.
+    parts : tuple
+        ``Fdi.parts``, :func:`fdi_step`'s arguments after the sample's (advanced in place).
+    settings : tuple
+        (max_gap_samples, window_from_detection, recompute_every, J_T m, arming_s s, N_c): those a caller may
+        change between samples (``Fdi.settings_now``).
+    rule : tuple
+        The rule's ``arguments`` (:func:`~msr_fdi_node.isolation.rule_isolate`).
+    isolating : tuple
+        (confirmation state (2,), ``Fdi.isolation`` (2 + n_r,), isolation time (1,) s, ``Fdi.correlations``
+        (n_thr,)): the latched isolation, advanced in place.
+    residual : (3,) ndarray
+        Output: r(k), m, NaN if the sample was rejected.
+
+    Returns
+    -------
+    (validity code, ‖r(k)‖₂ (NaN if rejected), armed, detected, detection time s (NaN if none), detected_by,
+    candidate σ(k), isolated thruster, confirmed, isolation time s (NaN if none)): the status's scalars; its σ_j and
+    correlations are ``isolating``'s arrays.
+    """
+    max_gap_samples, window_from_detection, recompute_every, threshold, arming_s, n_c = settings
+    confirmation, isolation, isolation_time, scores = isolating
+    body_to_lvlh, r = parts[3], parts[16]  # of Fdi.parts: R (3, 3) and r(k) (3,), which fdi_step writes
+    sums, hist, ints = parts[18], parts[19], parts[20]  # the window's
+    code, norm, armed, detected, detection_time_s = fdi_step(
+        read_code,
+        t_s,
+        nav_t_s,
+        lidar_m,
+        q_chaser,
+        q_target,
+        command,
+        open_rates,
+        command_t_s,
+        *parts,
+        max_gap_samples,
+        window_from_detection,
+        recompute_every,
+        threshold,
+        arming_s,
+    )
+    if code == _VALID or code == _MISSING_PREVIOUS:
+        residual[:] = r
+        if detected:
+            candidate = rule_isolate(*rule, sums, hist, ints, r.shape[0], body_to_lvlh, isolation[SIGMA:], scores)
+            isolation[CANDIDATE] = candidate
+            if confirm(confirmation, n_c, candidate) and isolation[ISOLATED] == 0:  # eq. (34)
+                isolation[ISOLATED] = candidate
+                isolation_time[0] = t_s
+    else:
+        residual[:] = math.nan
+    isolated = isolation[ISOLATED]
+    detected_by = DETECTED_BY_THRESHOLD if detected else 0
+    return (
+        code,
+        norm,
+        armed,
+        detected,
+        detection_time_s,
+        detected_by,
+        isolation[CANDIDATE],
+        isolated,
+        isolated != 0,
+        isolation_time[0],
+    )
+
+
+@njit
+def fdi_replay(
+    measurement_t_s: Array,
+    nav_t_s: Array,
+    lidar_m: Array,
+    q_chaser: Array,
+    q_target: Array,
+    nav_valid: Flags,
+    command_t_s: Array,
+    open_rates: Array,
+    matched: Ints,
+    parts: tuple,
+    settings: tuple,
+    rule: tuple,
+    isolating: tuple,
+    columns: tuple,
+) -> None:
+    """:func:`fdi_sample` on NAV sample k of the columns and the command ``matched[k]``, k = 0..P-1, in order.
+
+    The NAV columns are :class:`~msr_common.columns.NavColumns`' (K rows); ``command_t_s`` (J,) and ``open_rates``
+    (J, n_thr) the commands'; ``matched`` (P,) the command of each of the first P NAV samples, -1 for none
+    (:func:`~msr_fdi_node.gate.match_stamps`). ``parts`` ... ``isolating`` as :func:`fdi_sample`. ``columns``
+    receives row k of each status: (residual (P, 3), residual_norm, armed, detected, detection_time_s,
+    detected_by, candidate, isolated_thruster, confirmed, isolation_time_s, validity (P,), sigma (P, 3),
+    correlations (P, n_thr)).
+    """
+    (
+        residual,
+        residual_norm,
+        armed,
+        detected,
+        detection_time_s,
+        detected_by,
+        candidate,
+        isolated,
+        confirmed,
+        isolation_time_s,
+        validity,
+        sigma,
+        correlations,
+    ) = columns
+    isolation, scores = isolating[1], isolating[3]
+    no_rates = np.zeros(open_rates.shape[1])
+    for k in range(matched.shape[0]):
+        j = matched[k]
+        given = j >= 0
+        status = fdi_sample(
+            nav_validity(nav_valid[k]),
+            measurement_t_s[k],
+            nav_t_s[k],
+            lidar_m[k],
+            q_chaser[k],
+            q_target[k],
+            COMMAND_READ if given else NO_COMMAND_GIVEN,
+            open_rates[j] if given else no_rates,
+            command_t_s[j] if given else 0.0,
+            parts,
+            settings,
+            rule,
+            isolating,
+            residual[k],
+        )
+        validity[k], residual_norm[k], armed[k], detected[k], detection_time_s[k] = status[:5]
+        detected_by[k], candidate[k], isolated[k], confirmed[k], isolation_time_s[k] = status[5:]
+        sigma[k] = isolation[SIGMA:]
+        correlations[k] = scores
 
 
 class Fdi:
@@ -268,7 +451,6 @@ class Fdi:
         self._n_pade = design.A_model.shape[0] - 6
         self._half_tau0 = 0.5 * design.report.tau0_s
         self._R = np.zeros((3, 3))
-        self._nan3 = np.full(3, np.nan)
         self.u_last = np.zeros(3)
         gen, win = self.generator, self.window
         self.parts = (
@@ -297,6 +479,14 @@ class Fdi:
         )
         """The arguments of :func:`fdi_step` after the sample's: the parts' arrays (advanced in place, never
         replaced) and the design's constants, gathered once."""
+        self.isolation = np.zeros(SIGMA + 3, dtype=np.int64)
+        """(5,) the latched isolation: :data:`ISOLATED`, :data:`CANDIDATE` and σ_1..σ_3 from :data:`SIGMA`."""
+        self._isolation_time = np.full(1, math.nan)
+        self.correlations = np.zeros(self.n_thr)
+        """(n_thr,) the rule's last scores (``FdiSample.correlations``), written in place."""
+        self._isolating = (self.confirmation.state, self.isolation, self._isolation_time, self.correlations)
+        self._unread = (math.nan, np.zeros(3), np.zeros(4), np.zeros(4), NO_COMMAND_GIVEN, np.zeros(self.n_thr), 0.0)
+        """What :func:`fdi_sample` is given after a rejected read's time: numbers it does not read."""
         self.reset()
 
     @property
@@ -317,66 +507,167 @@ class Fdi:
         self.decision.reset()
         self.confirmation.reset()
         self.u_last[:] = 0.0
-        self.isolated = 0
-        self.isolation_time_s = math.nan
-        self.sigma: tuple[int, int, int] = (0, 0, 0)
-        self.candidate = 0
-        self.correlations = np.zeros(self.n_thr)
+        self.isolation[:] = 0
+        self._isolation_time[0] = math.nan
+        self.correlations[:] = 0.0
+
+    @property
+    def isolated(self) -> int:
+        """The confirmed thruster (34), latched at the first confirmation; 0 none."""
+        return int(self.isolation[ISOLATED])
+
+    @property
+    def isolation_time_s(self) -> float:
+        """t_m of the confirmation, s; NaN if none."""
+        return float(self._isolation_time[0])
+
+    @property
+    def sigma(self) -> tuple[int, int, int]:
+        """σ_j(k) of (33) at the last isolating sample; zeros before the declaration."""
+        s = self.isolation[SIGMA:]
+        return int(s[0]), int(s[1]), int(s[2])
+
+    @property
+    def candidate(self) -> int:
+        """σ(k) at the last isolating sample, before confirmation; 0 none."""
+        return int(self.isolation[CANDIDATE])
+
+    def settings_now(self) -> tuple[int, bool, int, float, float, int]:
+        """:func:`fdi_sample`'s ``settings``: the options as they are now (a caller may change them between samples)."""
+        d = self.decision
+        return (
+            int(self.max_gap_samples),
+            bool(self.window_from_detection),
+            int(self.window.recompute_every),
+            float(d.threshold),
+            float(d.arming_s),
+            int(self.confirmation.n_c),
+        )
 
     # ---------------------------------------------------------------- step
-    def _status(
-        self, t: float, residual: Array, norm: float, code: int, armed: bool, detected: bool, detection_time_s: float
-    ) -> FdiSample:
-        """The status of this sample: its residual and validity, and the latched decision and isolation."""
+    def step(self, nav: NavSample, command: CommandSample | None) -> FdiSample:
+        """Process one NAV sample and the command matched to its measurement time (see module doc)."""
+        read = self.gate.read(nav, command)
+        if type(read) is Rejected:
+            read_code, read = int(read.validity), (read.t_s, *self._unread)
+        else:
+            read_code = _VALID
+        residual = np.empty(3)
+        code, norm, armed, detected, detection_time_s, detected_by, candidate, isolated, confirmed, isolation_time_s = (
+            fdi_sample(
+                read_code, *read, self.parts, self.settings_now(), self.rule.arguments, self._isolating, residual
+            )
+        )
         return FdiSample.fast(
-            t_s=t,
-            residual=residual.copy(),
+            t_s=read[0],
+            residual=residual,
             residual_norm=norm,
             threshold=self.decision.threshold,
             detected=detected,
             sigma=self.sigma,
-            isolated_thruster=self.isolated,
-            confirmed=self.isolated != 0,
+            isolated_thruster=isolated,
+            confirmed=confirmed,
             correlations=self.correlations.copy(),
             validity=code,
-            candidate=self.candidate,
+            candidate=candidate,
             armed=armed,
             detection_time_s=detection_time_s,
-            isolation_time_s=self.isolation_time_s,
-            detected_by=DETECTED_BY_THRESHOLD if detected else 0,
+            isolation_time_s=isolation_time_s,
+            detected_by=detected_by,
         )
 
-    def step(self, nav: NavSample, command: CommandSample | None) -> FdiSample:
-        """Process one NAV sample and the command matched to its measurement time (see module doc)."""
-        read = self.gate.read(nav, command)
-        d = self.decision
-        if type(read) is Rejected:
-            armed = d.armed(read.t_s)
-            return self._status(
-                read.t_s, self._nan3, math.nan, int(read.validity), armed, d.detected, d.detection_time_s
+    def replay(self, navs: NavColumns, commands: CommandColumns, matched: Ints) -> FdiTrace:
+        """:meth:`step` on NAV sample k with command ``matched[k]`` (-1: none), k = 0..P-1, in one compiled loop.
+
+        The statuses and the state after are :meth:`step`'s, bit for bit (:func:`fdi_replay`); the trace's
+        ``t_s`` are the NAV samples' publication instants.
+
+        Parameters
+        ----------
+        navs : NavColumns
+            K ≥ P NAV samples in arrival order.
+        commands : CommandColumns
+            The commands ``matched`` indexes, with this scheme's n_thr open rates each.
+        matched : (P,) int64 ndarray
+            The command of each of the first P NAV samples, -1 for none (:func:`~msr_fdi_node.gate.match_stamps`).
+
+        Raises
+        ------
+        ValueError : if the columns are not shaped as the records :meth:`step` reads, or P > K.
+        IndexError : if ``matched`` names a command that is not there.
+        """
+        p, k_nav = matched.shape[0], len(navs)
+        if p > k_nav:
+            raise ValueError(f"Fdi.replay: {p} pairs for {k_nav} NAV samples")
+        shapes = (navs.lidar_position_m.shape, navs.q_chaser.shape, navs.q_target.shape, commands.open_rates.shape)
+        if shapes != ((k_nav, 3), (k_nav, 4), (k_nav, 4), (len(commands), self.n_thr)):
+            raise ValueError(
+                f"Fdi.replay: NAV columns (y_m, Q_chs, Q_tgt) and open rates have shapes {shapes}, expected "
+                f"(K, 3), (K, 4), (K, 4) and (J, {self.n_thr})"
             )
-        code, norm, armed, detected, detection_time_s = fdi_step(
-            *read,
-            *self.parts,
-            self.max_gap_samples,
-            self.window_from_detection,
-            self.window.recompute_every,
-            d.threshold,
-            d.arming_s,
+        if p and not -1 <= int(matched.min()) <= int(matched.max()) < len(commands):
+            raise IndexError(f"Fdi.replay: a pair names a command outside -1..{len(commands) - 1}")
+        columns = (
+            np.empty((p, 3)),
+            np.empty(p),
+            np.empty(p, dtype=np.bool_),
+            np.empty(p, dtype=np.bool_),
+            np.empty(p),
+            np.empty(p, dtype=np.int64),
+            np.empty(p, dtype=np.int64),
+            np.empty(p, dtype=np.int64),
+            np.empty(p, dtype=np.bool_),
+            np.empty(p),
+            np.empty(p, dtype=np.int64),
+            np.empty((p, 3), dtype=np.int64),
+            np.empty((p, self.n_thr)),
         )
-        t = read[0]
-        if code != _VALID and code != _MISSING_PREVIOUS:
-            return self._status(t, self._nan3, norm, code, armed, detected, detection_time_s)
-        if detected:
-            self._isolate(t, self._R)
-        return self._status(t, self.generator.r, norm, code, armed, detected, detection_time_s)
+        fdi_replay(
+            *(_floats(c) for c in (navs.measurement_t_s, navs.t_s, navs.lidar_position_m, navs.q_chaser)),
+            _floats(navs.q_target),
+            np.ascontiguousarray(navs.valid, dtype=np.bool_),
+            _floats(commands.t_s),
+            _floats(commands.open_rates),
+            np.ascontiguousarray(matched, dtype=np.int64),
+            self.parts,
+            self.settings_now(),
+            self.rule.arguments,
+            self._isolating,
+            columns,
+        )
+        residual, norm, armed, detected, detection_time_s, detected_by = columns[:6]
+        candidate, isolated, confirmed, isolation_time_s, validity, sigma, correlations = columns[6:]
+        no_statistic = np.full(p, math.nan)
+        return FdiTrace(
+            t_s=navs.t_s[:p].copy(),
+            residual=residual,
+            residual_norm=norm,
+            threshold=np.full(p, self.decision.threshold),
+            armed=armed,
+            detected=detected,
+            sigma=sigma,
+            candidate=candidate,
+            isolated_thruster=isolated,
+            confirmed=confirmed,
+            correlations=correlations,
+            validity=validity,
+            statistic=no_statistic,
+            statistic_threshold=no_statistic.copy(),
+            detected_by=detected_by,
+            fault_kind=np.zeros(p, dtype=np.int64),
+            magnitude=no_statistic.copy(),
+            onset_estimate_s=no_statistic.copy(),
+            excess_scores=np.zeros((p, self.n_thr)),
+            deficit_scores=np.zeros((p, self.n_thr)),
+            measurement_t_s=navs.measurement_t_s[:p].copy(),
+            detection_time_s=detection_time_s,
+            isolation_time_s=isolation_time_s,
+        )
 
-    def _isolate(self, t: float, R: Array) -> None:
-        found = self.rule.isolate(self.window, R)
-        self.sigma, self.correlations, self.candidate = found.sigma, found.scores, found.candidate
-        if self.confirmation.update(found.candidate) and self.isolated == 0:  # eq. (34)
-            self.isolated = found.candidate
-            self.isolation_time_s = t
+
+def _floats(a: Array) -> Array:
+    """``a`` as a C-contiguous float64 array (itself when it is one): the layout the compiled loop is built for."""
+    return np.ascontiguousarray(a, dtype=np.float64)
 
 
 def fdi_from_scenario(scenario: Scenario, design: Design | None = None, threshold_m: float | None = None) -> Fdi:

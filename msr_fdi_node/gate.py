@@ -13,9 +13,10 @@ Two halves of one rule, both keyed on the integer-nanosecond stamps the messages
 They are separate objects because their state belongs to different owners: the matcher's to the stream
 of messages, the gate's (the last admitted time) to the scheme, which forgets it on ``reset``.
 
-The checks themselves are one compiled kernel, :func:`sample_validity`, which a scheme's own compiled step
-may call directly (the paper's :class:`~msr_fdi_node.fdi.Fdi` does); :meth:`SampleGate.read` is the Python
-half that turns the records' fields into the float64 arrays it takes.
+The checks themselves are compiled kernels, :func:`nav_validity` (the NAV sample's own flag) and
+:func:`sample_validity` (its numbers and its command), which a scheme's own compiled step may call directly
+(the paper's :class:`~msr_fdi_node.fdi.Fdi` does, and its replay over a flight's columns);
+:meth:`SampleGate.read` is the Python half that turns the records' fields into the float64 arrays they take.
 """
 
 from __future__ import annotations
@@ -164,6 +165,7 @@ COMMAND_READ = 2
 """The command's open rates and stamp were read (their values are checked by the kernel)."""
 
 _VALID = int(Validity.VALID)
+_NAV_INVALID = int(Validity.REJECTED_NAV_INVALID)
 _NONFINITE = int(Validity.REJECTED_NONFINITE)
 _OUT_OF_ORDER = int(Validity.REJECTED_OUT_OF_ORDER)
 _DUPLICATE = int(Validity.REJECTED_DUPLICATE)
@@ -183,6 +185,15 @@ def all_finite(a: Array) -> bool:
         if not np.isfinite(v):
             return False
     return True
+
+
+@njit
+def nav_validity(nav_valid: bool) -> int:
+    """The gate's first check, on the NAV sample's own flag: ``VALID`` (go on checking) or ``REJECTED_NAV_INVALID``.
+
+    :meth:`SampleGate.read` makes it on a record; a compiled loop over columns, on each row's flag.
+    """
+    return _VALID if nav_valid else _NAV_INVALID
 
 
 @njit
@@ -298,8 +309,9 @@ class SampleGate:
             t = float(nav.measurement_t_s)
         except (TypeError, ValueError):
             return Rejected(math.nan, Validity.REJECTED_NONFINITE)
-        if not nav.valid:
-            return Rejected(t, Validity.REJECTED_NAV_INVALID)
+        code = nav_validity(bool(nav.valid))
+        if code != _VALID:
+            return Rejected(t, Validity(code))
         y_m = q_c = q_t = None
         try:
             y_m = _vector(nav.lidar_position_m, 3)

@@ -108,6 +108,7 @@ Limits (what it still cannot separate):
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -511,8 +512,29 @@ def correlation_isolate(
 
 
 # ------------------------------------------------------------------------------------ confirmation (34)
+LAST, RUN = 0, 1
+"""Indices in a confirmation state array: the last σ fed, and how many times in a row it came."""
+
+
+@njit
+def confirm(state: Ints, n_c: int, sigma: int) -> bool:
+    """Feed σ(k) to the confirmation (34) of state ``state`` (2,) (:data:`LAST`, :data:`RUN`), in place.
+
+    True when the last ``n_c`` values are equal and non-zero.
+    """
+    if sigma != 0 and sigma == state[LAST]:
+        state[RUN] += 1
+    else:
+        state[RUN] = 1 if sigma != 0 else 0
+    state[LAST] = sigma
+    return state[RUN] >= n_c
+
+
 class ConfirmationWindow:
     """Confirmation (34): σ(k) = σ(k-1) = ... = σ(k-N_c+1) ≠ 0 confirms σ(k).
+
+    A thin holder of the state array :func:`confirm` advances (the compiled step of
+    :class:`~msr_fdi_node.fdi.Fdi` advances the same array).
 
     Parameters
     ----------
@@ -524,21 +546,25 @@ class ConfirmationWindow:
         if n_c < 1:
             raise ValueError(f"ConfirmationWindow: n_c must be >= 1, got {n_c}")
         self.n_c = int(n_c)
-        self.last = 0
-        self.run = 0
+        self.state = np.zeros(2, dtype=np.int64)
+        """(2,) the last σ fed and its run length (:data:`LAST`, :data:`RUN`)."""
+
+    @property
+    def last(self) -> int:
+        """The last σ fed (0 none)."""
+        return int(self.state[LAST])
+
+    @property
+    def run(self) -> int:
+        """How many times in a row :attr:`last` came (0 when it is 0)."""
+        return int(self.state[RUN])
 
     def reset(self) -> None:
-        self.last = 0
-        self.run = 0
+        self.state[:] = 0
 
     def update(self, sigma: int) -> bool:
         """Feed σ(k); True when the last N_c values are equal and non-zero."""
-        if sigma != 0 and sigma == self.last:
-            self.run += 1
-        else:
-            self.run = 1 if sigma != 0 else 0
-        self.last = sigma
-        return self.run >= self.n_c
+        return confirm(self.state, self.n_c, int(sigma))
 
 
 @dataclass(frozen=True)
@@ -598,6 +624,8 @@ class CorrelationRule:
         self.single_residual = int(single_residual)
         self.min_rate = float(min_rate)
         self._sigma = np.zeros(3, dtype=np.int64)
+        self.arguments = (CORRELATION, self._code, self.single_residual, self.min_rate, *_NO_DIRECTION)
+        """The arguments of :func:`rule_isolate` that name this rule (those before the window's)."""
 
     def isolate(self, window: SlidingWindow, body_to_lvlh: Array) -> Isolation:
         scores = np.empty(window.n_thr)
@@ -648,6 +676,25 @@ def fault_impulse_response(
     keep = np.flatnonzero(tail <= rel_tol * tail[0])
     length = int(keep[0]) if keep.size else max_len
     return np.ascontiguousarray(h[: max(length, 1)])
+
+
+_Key = tuple[bytes, tuple[int, ...]]
+
+
+def _key(a: Array) -> _Key:
+    """A float64 matrix as a hashable value (its bytes and shape)."""
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    return a.tobytes(), a.shape
+
+
+@functools.lru_cache(maxsize=16)
+def _memoised_response(A: _Key, E: _Key, H: _Key, ts_s: float) -> Array:
+    """:func:`fault_impulse_response` memoised on its matrices' values (≈ 0.1 s each, once per design, not per run).
+
+    The array is shared by the rules of one design, which only read it.
+    """
+    A_, E_, H_ = (np.frombuffer(b, dtype=np.float64).reshape(shape) for b, shape in (A, E, H))
+    return fault_impulse_response(A_, E_, H_, ts_s)
 
 
 # rows of the numbers table the direction kernels fill (DirectionAssessment's per-thruster arrays)
@@ -1063,9 +1110,28 @@ class DirectionRule:
         n_thr = self.thruster_matrix.shape[1]
         self._cache = np.zeros((self.fit_samples, n_thr, 9))
         self._key = np.full(3, -1, dtype=np.int64)
-        self._f_hat = np.empty(3)
-        self._numbers = np.empty((N_NUMBERS, n_thr))
+        self._f_hat = np.zeros(3)
+        self._numbers = np.zeros((N_NUMBERS, n_thr))
         self._flags = np.zeros((2, n_thr), dtype=np.bool_)
+        self.arguments = (
+            DIRECTION,
+            SMALLEST,
+            1,
+            self.min_rate,
+            self.dc_gain_pinv,
+            self.thruster_matrix,
+            self._taps,
+            self._cache,
+            self._key,
+            self.magnitude_margin,
+            self.min_match,
+            self.min_cosine,
+            self._f_hat,
+            self._numbers,
+            self._flags,
+        )
+        """The arguments of :func:`rule_isolate` that name this rule (those before the window's): its arrays,
+        which it advances in place (never replaced)."""
 
     @classmethod
     def from_design(cls, design: Design, min_rate: float = 0.0) -> DirectionRule:
@@ -1073,7 +1139,7 @@ class DirectionRule:
         Ac = design.cont[0]
         H = design.W @ design.C_model
         dc = H @ np.linalg.solve(-Ac, design.Ef)
-        response = fault_impulse_response(Ac, design.Ef, H, design.ts_s)
+        response = _memoised_response(*(_key(m) for m in (Ac, design.Ef, H)), float(design.ts_s))
         return cls(np.linalg.pinv(dc), design.thruster_matrix, min_rate, response)
 
     @property
@@ -1166,3 +1232,82 @@ class DirectionRule:
             numbers[MATCH],
             flags[DEFICIT_OK],
         )
+
+
+# ------------------------------------------------------------------------------------ the rule by its code
+CORRELATION, DIRECTION = 0, 1
+"""Codes of the isolation rules for :func:`rule_isolate` (:class:`CorrelationRule`, :class:`DirectionRule`)."""
+
+_NO_DIRECTION = (
+    np.zeros((0, 0)),
+    np.zeros((0, 0)),
+    np.zeros((0, 0)),
+    np.zeros((0, 0, 0)),
+    np.zeros(0, dtype=np.int64),
+    0.0,
+    0.0,
+    0.0,
+    np.zeros(0),
+    np.zeros((0, 0)),
+    np.zeros((0, 0), dtype=np.bool_),
+)
+"""The direction rule's arguments of :func:`rule_isolate` for a correlation rule, which has none: empty arrays
+of the kernel's types, never read."""
+
+
+@njit
+def rule_isolate(
+    rule: int,
+    combination: int,
+    single_residual: int,
+    min_rate: float,
+    dc_gain_pinv: Array,
+    thruster_matrix: Array,
+    taps: Array,
+    cache: Array,
+    key: Ints,
+    margin: float,
+    min_match: float,
+    min_cosine: float,
+    f_hat: Array,
+    numbers: Array,
+    flags: Flags,
+    sums: Array,
+    hist: Array,
+    ints: Ints,
+    n_r: int,
+    body_to_lvlh: Array,
+    sigma: Ints,
+    scores: Array,
+) -> int:
+    """σ(k) of the rule coded ``rule`` (:data:`CORRELATION`, :data:`DIRECTION`) from a window; writes σ_j, scores.
+
+    The arguments up to ``flags`` are a rule's ``arguments`` (:func:`correlation_isolate`'s, then
+    :func:`direction_isolate`'s; the other rule's are not read); then the window's arrays
+    (:class:`SlidingWindow` ``sums``, ``hist``, ``ints``, its residuals ``n_r``) and the current body -> LVLH
+    rotation R (3, 3). Outputs: ``sigma`` (n_r,) the σ_j of (33) (the direction rule repeats its candidate) and
+    ``scores`` (n_thr,) what the rule ranked, as :meth:`CorrelationRule.isolate` and :meth:`DirectionRule.isolate`.
+    """
+    if rule == DIRECTION:
+        candidate, _, _ = direction_isolate(
+            dc_gain_pinv,
+            thruster_matrix,
+            taps,
+            body_to_lvlh,
+            hist,
+            ints,
+            ints[COUNT],
+            cache,
+            key,
+            min_rate,
+            margin,
+            min_match,
+            min_cosine,
+            f_hat,
+            numbers,
+            flags,
+        )
+        sigma[:] = candidate
+        scores[:] = numbers[SCORES]
+        return candidate
+    return correlation_isolate(sums, ints[COUNT], n_r, combination, single_residual, min_rate, sigma, scores)

@@ -17,6 +17,7 @@ from msr_fdi_node.isolation import (
     DEFICIT,
     EXCESS,
     ConfirmationWindow,
+    CorrelationRule,
     DirectionAssessment,
     DirectionRule,
     Isolation,
@@ -27,6 +28,7 @@ from msr_fdi_node.isolation import (
     eligible_thrusters,
     fault_impulse_response,
     per_residual_sigma,
+    rule_isolate,
 )
 
 
@@ -98,6 +100,15 @@ def test_confirmation_window():
     assert out == [False, False, False, False, True, True, False, False, False, True]
     one = ConfirmationWindow(1)
     assert one.update(4) and not one.update(0)
+
+
+def test_confirmation_state_is_the_array_the_compiled_step_advances():
+    cw = ConfirmationWindow(2)
+    cw.update(3)
+    cw.update(3)
+    assert (cw.last, cw.run) == (3, 2) and list(cw.state) == [3, 2]
+    cw.reset()
+    assert (cw.last, cw.run) == (0, 0)
 
 
 def test_window_keeps_the_residuals_and_a_longer_command_history_in_time_order():
@@ -404,3 +415,32 @@ def test_stuck_closed_flight_isolates_the_closed_thruster_not_its_opposite():
     # enough; the former rule named 1 (its opposite) 0.9 s later
     assert last.detected and 600.0 < last.detection_time_s < 640.0
     assert last.isolated_thruster == 5 and last.isolation_time_s < last.detection_time_s + 2.0
+
+
+@pytest.mark.parametrize(
+    "rule",
+    [
+        CorrelationRule("vote"),
+        CorrelationRule("smallest", min_rate=0.003),
+        CorrelationRule("single", single_residual=2),
+        CorrelationRule("vote", min_rate=2.0),  # no thruster eligible
+        "direction",
+    ],
+)
+def test_the_rule_by_its_code_is_the_rule_s_own_isolate(rule):
+    """rule_isolate (what Fdi's compiled step calls) names what rule.isolate names, with the same σ_j and scores."""
+    rule = _reference()[2] if rule == "direction" else rule
+    rng = np.random.default_rng(5)
+    win = SlidingWindow(20)
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    u = _commands(20)
+    r = _thruster_1_loss(_reference()[1], u) + rng.normal(0.0, 1e-4, (u.shape[0], 3))
+    for k in range(u.shape[0]):
+        win.push(r[k], u[k])
+        if k % 97 == 96:
+            iso = rule.isolate(win, R)
+            sigma, scores = np.zeros(3, dtype=np.int64), np.empty(8)
+            candidate = rule_isolate(*rule.arguments, win.sums, win.hist, win.ints, win.n_r, R, sigma, scores)
+            assert (candidate, tuple(sigma)) == (iso.candidate, iso.sigma)
+            assert scores.tobytes() == iso.scores.tobytes()
+    assert iso.candidate != 0 or rule.arguments[3] > 1.0  # the case without an eligible thruster names none
