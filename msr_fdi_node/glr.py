@@ -88,7 +88,7 @@ from msr_common.jit import njit
 from msr_common.samples import DETECTED_BY_SEQUENTIAL, CommandSample, FdiSample, FdiTrace, NavSample
 from msr_common.scenario import FaultType, GlrSettings
 from msr_common.wire import FAULT_TYPE_CODES, NS, to_ns
-from msr_dynamics_node.pulses import _validity_error, pulse_integrals, pulse_table
+from msr_dynamics_node.pulses import pulse_integrals, pulse_table, validity_error
 from msr_dynamics_node.thrusters import NO_FAULT
 from msr_fdi_node.gate import (
     COMMAND_READ,
@@ -862,7 +862,7 @@ def glr_step(
         with more).
     """
     code = _VALID
-    if command != NO_COMMAND_GIVEN and (not pulses_read or _validity_error(on_s, rise_s, delay_s) != 0):
+    if command != NO_COMMAND_GIVEN and (not pulses_read or validity_error(on_s, rise_s, delay_s) != 0):
         code = _NONFINITE  # the pulse model cannot read the command
     elif read_code != _VALID:
         code = read_code
