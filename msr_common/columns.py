@@ -8,6 +8,7 @@ records of :mod:`msr_common.samples` are rows of these (:meth:`NavColumns.sample
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -47,6 +48,10 @@ class NavColumns:
 
     def __len__(self) -> int:
         return self.t_s.shape[0]
+
+    def rows(self, start: int, stop: int) -> NavColumns:
+        """Rows ``start..stop-1`` (views of these columns)."""
+        return NavColumns(*(getattr(self, f.name)[start:stop] for f in dataclasses.fields(self)))
 
     def sample(self, i: int) -> NavSample:
         """Row ``i`` as a record (its arrays are views of the columns)."""

@@ -287,6 +287,15 @@ class FdiTrace:
     def __len__(self) -> int:
         return self.t_s.shape[0]
 
+    @classmethod
+    def concatenate(cls, traces: Sequence[FdiTrace]) -> FdiTrace:
+        """The rows of ``traces`` one after the other (at least one); a column None in any is None."""
+        columns = {}
+        for f in dataclasses.fields(cls):
+            parts = [getattr(t, f.name) for t in traces]
+            columns[f.name] = None if any(c is None for c in parts) else np.concatenate(parts)
+        return cls(**columns)
+
     def sample(self, i: int) -> FdiSample:
         """Status ``i`` as the record the scheme returned.
 
