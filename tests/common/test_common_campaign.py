@@ -215,6 +215,11 @@ def test_a_worker_killed_mid_run_stops_the_campaign_naming_the_run(tmp_path: Pat
             "validation seeds 5..9 (seed_sets.validation.first_seed=5",
         ),
         ("base: x.yaml\nschemes: [paper, paper]\nfault_free_seeds: {first: 1, count: 1}\n", "schemes.1='paper'"),
+        (  # -0.0 is the onset 0.0 (found by the hostile spec test)
+            "base: x.yaml\nfaults: {thrusters: [1], kinds: [{type: stuck_open}], onsets_s: [0.0, -0.0], "
+            "duration_s: 1, seeds: {first: 1, count: 1}}\n",
+            "onsets_s.1=-0.0 is given twice",
+        ),
     ],
 )
 def test_invalid_specs_exit_2_naming_the_field(tmp_path: Path, text: str, named: str, capsys) -> None:

@@ -100,7 +100,7 @@ class Faults(_Strict):
     def _distinct(self) -> Faults:
         _unique("thrusters", self.thrusters)
         _unique("kinds", self.kinds, lambda k: k.type + ("" if k.value is None else f"-v{k.value:g}"))
-        _unique("onsets_s", self.onsets_s, lambda x: f"on{x:g}")
+        _unique("onsets_s", self.onsets_s, lambda x: f"on{x + 0.0:g}")  # + 0.0: -0.0 is the onset 0.0
         return self
 
 
