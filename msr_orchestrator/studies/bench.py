@@ -132,7 +132,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--set", dest="overrides", action="append", type=override, default=[], metavar="KEY=VALUE")
     p.add_argument("--repeat", type=int_in(1, 100), default=1, help="runs of the graph and fast path, best kept")
     p.add_argument("--speed", type=float_in(0.0, 1e4, lo_open=True), default=10.0, help="FDI timing: pacing factor")
-    p.add_argument("--campaign-runs", type=int_in(2, 8), default=8, help="runs of the throughput campaign")
+    p.add_argument(
+        "--campaign-runs",
+        type=int_in(2, 800),
+        default=48,
+        help="runs of the throughput campaign (thrusters 1..8 x seeds; rounded up to whole seeds)",
+    )
     p.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     args = p.parse_args(argv)
     try:

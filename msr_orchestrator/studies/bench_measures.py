@@ -108,15 +108,22 @@ def fast_path_rtf(scenario_path: Path, overrides: list[str]) -> dict[str, float]
 def campaign_throughput(
     scenario_path: Path, workers: int, runs: int, duration_s: float, work: Path
 ) -> dict[str, float]:
-    """Runs per minute of ``msr-campaign`` (local engine) on ``runs`` stuck-open runs of ``duration_s``."""
+    """Runs per minute of ``msr-campaign`` (local engine) on about ``runs`` stuck-open runs of ``duration_s``.
+
+    The runs are thrusters 1..8 (fewer when ``runs`` < 8) x as many seeds as it takes: ``runs`` rounded up to
+    a whole number of seeds, the count returned. The campaign's own start and end (checking every run, the
+    aggregates and the figure) are in the time, as a user sees them.
+    """
+    thrusters = min(runs, 8)
+    seeds = -(-runs // thrusters)
     spec = {
         "base": str(scenario_path.resolve()),
         "faults": {
-            "thrusters": list(range(1, runs + 1)),
+            "thrusters": list(range(1, thrusters + 1)),
             "kinds": [{"type": "stuck_open"}],
             "onsets_s": [0.5 * duration_s],
             "duration_s": 0.25 * duration_s,
-            "seeds": {"first": 1, "count": 1},
+            "seeds": {"first": 1, "count": seeds},
         },
         "overrides": [f"time.duration_s={duration_s}"],
     }
@@ -128,6 +135,7 @@ def campaign_throughput(
     wall = time.monotonic() - t0
     if code != 0:
         raise RuntimeError(f"benchmark campaign with {workers} workers exited {code}")
+    runs = thrusters * seeds
     return {"workers": workers, "runs": runs, "wall_s": wall, "runs_per_min": 60.0 * runs / wall}
 
 
