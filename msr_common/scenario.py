@@ -14,6 +14,7 @@ section; :func:`describe_validation_error` turns them into dotted paths (``time.
 from __future__ import annotations
 
 import copy
+import functools
 import itertools
 import math
 import re
@@ -701,10 +702,18 @@ MAX_DOCUMENT_BYTES = 1_000_000
 """Largest YAML document read (a scenario is about 5 kB): bounds parsing time and memory."""
 
 
+@functools.lru_cache(maxsize=16)
+def _parsed(text: str) -> Any:
+    return yaml.load(text, Loader=_UniqueKeyLoader)
+
+
 def parse_yaml(text: str, where: str) -> Any:
-    """Parse one YAML document, or raise :class:`ScenarioError` naming ``where`` and the problem."""
+    """Parse one YAML document, or raise :class:`ScenarioError` naming ``where`` and the problem.
+
+    A campaign reads its base scenario again for every run (thousands of times): the last texts' parses are
+    kept and each call gets its own copy."""
     try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)
+        return copy.deepcopy(_parsed(text))
     except yaml.YAMLError as err:
         raise ScenarioError(f"{where}: not valid YAML ({' '.join(str(err).split())})") from None
     except RecursionError:

@@ -11,6 +11,7 @@ from msr_common.scenario import (
     FaultType,
     ScenarioError,
     load_scenario,
+    parse_yaml,
     scenario_from_mapping,
     scenario_to_mapping,
 )
@@ -80,6 +81,18 @@ def test_unreadable_and_non_mapping_files(tmp_path: Path) -> None:
     (tmp_path / "broken.yaml").write_text("a: [1, 2\n")
     with pytest.raises(ScenarioError, match="not valid YAML"):
         load_scenario(tmp_path / "broken.yaml")
+
+
+def test_a_file_read_again_is_parsed_afresh_when_it_changed_and_each_read_is_its_own_copy(tmp_path: Path) -> None:
+    first = parse_yaml("a: {b: [1, 2]}", "x")
+    first["a"]["b"].append(3)
+    assert parse_yaml("a: {b: [1, 2]}", "x") == {"a": {"b": [1, 2]}}
+    path = tmp_path / "s.yaml"
+    path.write_text(STUCK_OPEN.read_text())
+    assert load_scenario(path, seed=5).seed == 5
+    assert load_scenario(path).seed == load_scenario(STUCK_OPEN).seed
+    path.write_text(STUCK_OPEN.read_text().replace("onset_s: 1200.0", "onset_s: 900.0"))
+    assert load_scenario(path).fault.onset_s == 900.0
 
 
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)

@@ -20,8 +20,6 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Protocol
 
-import numpy as np
-
 from msr_common.lifecycle import die_with_parent
 from msr_common.scenario import Scenario, load_scenario
 from msr_fdi_node.evaluation import (
@@ -85,12 +83,8 @@ def execute(base: Path, run: RunSpec) -> list[dict[str, Any]]:
             for name in run.schemes or ("",)
         ]
     fly_s = time.monotonic() - t0
-    commands = flight.commands
     impulse = commanded_impulse_ns(
-        np.array([c.t_s for c in commands]),
-        np.array([c.on_times_s for c in commands]),
-        scenario.fault,
-        scenario.thrusters.thrust_n,
+        flight.command.t_s, flight.command.on_times_s, scenario.fault, scenario.thrusters.thrust_n
     )
     rows = []
     for name in run.schemes or (scenario.fdi.scheme,):
