@@ -172,8 +172,8 @@ def derivative_parameters(
 @njit
 def _environment(
     x: float, y: float, z: float, vx: float, vy: float, vz: float, hd: float, ps: float, c: tuple
-) -> tuple[float, float, float, float]:
-    """Environmental acceleration (m/s², MCI) of a body at (x, y, z) m moving at (vx, vy, vz) m/s, and |r|².
+) -> tuple[float, float, float, float, float]:
+    """Environmental acceleration (m/s², MCI) of a body at (x, y, z) m moving at (vx, vy, vz) m/s, |r|² and |r|.
 
     ``hd = -rho_ref Cd A / (2 m)`` and ``ps = P Cr A / m`` are the body's drag and SRP constants, ``c``
     the environment's (:func:`_environment_constants`). Formulas of
@@ -202,7 +202,7 @@ def _environment(
             ax -= ps * sx
             ay -= ps * sy
             az -= ps * sz
-    return ax, ay, az, r2
+    return ax, ay, az, r2, r
 
 
 @njit
@@ -239,9 +239,9 @@ def derivative(s: Array, p: Array, load: Array, ds: Array) -> None:
     qx, qy, qz, qw, wx, wy, wz = s[12], s[13], s[14], s[15], s[16], s[17], s[18]
     fx, fy, fz, tx, ty, tz = load[0], load[1], load[2], load[3], load[4], load[5]
     c = _environment_constants(p)
-    atx, aty, atz, _ = _environment(rx, ry, rz, vx, vy, vz, p[_HD_T], p[_PS_T], c)
+    atx, aty, atz, _, _ = _environment(rx, ry, rz, vx, vy, vz, p[_HD_T], p[_PS_T], c)
     px, py, pz = rx + dx, ry + dy, rz + dz
-    acx, acy, acz, pr2 = _environment(px, py, pz, vx + ex, vy + ey, vz + ez, p[_HD_C], p[_PS_C], c)
+    acx, acy, acz, pr2, pr = _environment(px, py, pz, vx + ex, vy + ey, vz + ez, p[_HD_C], p[_PS_C], c)
     # thrust acceleration body -> inertial: f + 2w (q×f) + 2 q×(q×f)
     ux = 2.0 * (qy * fz - qz * fy)
     uy = 2.0 * (qz * fx - qx * fz)
@@ -257,7 +257,7 @@ def derivative(s: Array, p: Array, load: Array, ds: Array) -> None:
         bx = px + qw * ux - qy * uz + qz * uy
         by = py + qw * uy - qz * ux + qx * uz
         bz = pz + qw * uz - qx * uy + qy * ux
-        k = p[_GG3] / (pr2 * pr2 * math.sqrt(pr2))
+        k = p[_GG3] / (pr2 * pr2 * pr)  # pr = math.sqrt(pr2), from the gravity
         Ix, Iy, Iz = p[_IX], p[_IY], p[_IZ]
         tx += k * (Iz - Iy) * by * bz
         ty += k * (Ix - Iz) * bz * bx

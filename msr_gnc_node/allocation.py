@@ -25,6 +25,7 @@ tables :class:`ThrusterAllocator` builds once (:attr:`ThrusterAllocator.kernel_s
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Sequence
 
@@ -35,6 +36,8 @@ from msr_common.compiled_math import clip
 from msr_common.jit import njit
 from msr_common.scenario import Thrusters
 from msr_common.thruster_layout import wrench_matrix
+
+from .small_linalg import matvec, matvec_transposed
 
 Array = NDArray[np.float64]
 
@@ -83,30 +86,33 @@ def feasible_scale(wrench_n: Array, facet_normals: Array, facet_offsets: Array) 
 
 
 @njit
-def _exact(wn: Array, u0: Array, u_map: Array, cand0: Array, cand_map: Array) -> tuple[Array, bool]:
+def _exact(wn: Array, u0: Array, u_map_t: Array, cand0: Array, cand_map_t: Array) -> tuple[Array, bool]:
     """Minimum-fuel u (k,) with ``An u = wn``, 0 ≤ u ≤ 1; False if no candidate is feasible.
 
     The candidates' open rates ``u0 + u_map wn`` ((c k,)) and offsets from z0 ``cand0 + cand_map wn`` ((2 c,))
-    are affine in the normalised wrench ``wn`` (6,) (:meth:`ThrusterAllocator._tabulate_candidates`).
+    are affine in the normalised wrench ``wn`` (6,) (:meth:`ThrusterAllocator._tabulate_candidates`); the maps
+    come transposed, ``u_map_t`` (6, c k) and ``cand_map_t`` (6, 2 c), for :func:`matvec_transposed`.
     """
     n_cand = cand0.shape[0] // 2
     k = u0.shape[0] // n_cand
-    u = (u0 + u_map @ wn).reshape(n_cand, k)
-    dz = (cand0 + cand_map @ wn).reshape(n_cand, 2)
-    d2 = np.empty(n_cand)
-    found = False
+    u = u0 + matvec_transposed(u_map_t, wn)
+    dz = cand0 + matvec_transposed(cand_map_t, wn)
+    # The first candidate of the smallest distance among the feasible ones (numpy's argmin of the distances
+    # with inf for the infeasible: candidate 0 when none is feasible). Tests without branches: which
+    # candidates are feasible is data, and a branch on it mispredicts.
+    best, d2_best, found = 0, np.inf, False
     for c in range(n_cand):
         ok = True
-        for i in range(k):  # NaN fails both tests, as it fails numpy's min and max
-            if not (u[c, i] >= -_FEAS_TOL and u[c, i] <= 1.0 + _FEAS_TOL):
-                ok = False
-                break
-        d2[c] = dz[c, 0] * dz[c, 0] + dz[c, 1] * dz[c, 1] if ok else np.inf
-        found = found or ok
-    best = u[np.argmin(d2)]
+        for i in range(c * k, (c + 1) * k):  # NaN fails both tests, as it fails numpy's min and max
+            ok &= (u[i] >= -_FEAS_TOL) & (u[i] <= 1.0 + _FEAS_TOL)
+        d2 = dz[2 * c] * dz[2 * c] + dz[2 * c + 1] * dz[2 * c + 1]
+        nearer = ok & (d2 < d2_best)
+        best = c if nearer else best
+        d2_best = d2 if nearer else d2_best
+        found |= ok
     out = np.empty(k)
     for i in range(k):
-        out[i] = clip(best[i], 0.0, 1.0)
+        out[i] = clip(u[best * k + i], 0.0, 1.0)
     return out, found
 
 
@@ -205,13 +211,13 @@ def _bounded_least_squares(wn: Array, an: Array, h: Array, rho_lambda: float) ->
 def allocate_wrench(
     wrench: Array,
     scale: Array,
-    facet_normals: Array,
+    facet_normals_t: Array,
     facet_offsets: Array,
     exact: bool,
     u0: Array,
-    u_map: Array,
+    u_map_t: Array,
     cand0: Array,
-    cand_map: Array,
+    cand_map_t: Array,
     an: Array,
     h: Array,
     rho_lambda: float,
@@ -219,21 +225,35 @@ def allocate_wrench(
     """Open rates (k,) in [0, 1] for the body wrench (6,) [force N; torque N m], and a status
     (:data:`ALLOCATED`, :data:`WRENCH_NOT_FINITE`, :data:`NOT_CONVERGED`).
 
-    Settings: the normalisation ``scale`` (6,), the facets of Z (:func:`feasible_scale`), whether the
-    exact stage applies (``exact``: rank 6 and a 2-dimensional null space) with its tables
-    (:func:`_exact`), and the least-squares terms (:func:`_bounded_least_squares`).
+    Settings: the normalisation ``scale`` (6,), the facets of Z (:func:`feasible_scale`; the normals
+    transposed, ``facet_normals_t`` (6, F)), whether the exact stage applies (``exact``: rank 6 and a
+    2-dimensional null space) with its tables (:func:`_exact`), and the least-squares terms
+    (:func:`_bounded_least_squares`).
     """
     k = an.shape[1]
     for i in range(6):
         if not np.isfinite(wrench[i]):
             return np.zeros(k), WRENCH_NOT_FINITE
     wn = wrench / scale
-    if exact and np.max(facet_normals @ wn - facet_offsets) <= _FEAS_TOL:
-        u, found = _exact(wn, u0, u_map, cand0, cand_map)
+    if exact and _inside(wn, facet_normals_t, facet_offsets):
+        u, found = _exact(wn, u0, u_map_t, cand0, cand_map_t)
         if found:
             return u, ALLOCATED
     u, converged = _bounded_least_squares(wn, an, h, rho_lambda)
     return u, ALLOCATED if converged else NOT_CONVERGED
+
+
+@njit
+def _inside(wn: Array, facet_normals_t: Array, facet_offsets: Array) -> bool:
+    """Whether the normalised wrench ``wn`` (6,) is inside Z (every facet's ``n · wn - h ≤`` the tolerance).
+
+    ``facet_normals_t`` (6, F) the facet normals transposed, ``facet_offsets`` (F,).
+    """
+    p = matvec_transposed(facet_normals_t, wn)
+    for f in range(p.shape[0]):
+        if not p[f] - facet_offsets[f] <= _FEAS_TOL:
+            return False
+    return True
 
 
 class ThrusterAllocator:
@@ -281,16 +301,16 @@ class ThrusterAllocator:
             self._setup_null_space(an)
         exact = self._null_dim == 2
         # ``an`` keeps the memory order numpy gave it (Fortran): BLAS then runs the same kernel for
-        # ``an.T @ wn`` as the numpy code did, so the compiled allocation gives the same floats.
+        # ``an.T @ wn`` as the numpy code did, so the compiled least squares gives the same floats.
         self.kernel_settings = (
             self.scale,
-            self._facets_n,
+            np.ascontiguousarray(self._facets_n.T),
             self._facets_h,
             exact,
             self._u0 if exact else np.zeros(0),
-            self._u_map if exact else np.zeros((0, 6)),
+            np.ascontiguousarray(self._u_map.T) if exact else np.zeros((6, 0)),
             self._cand0 if exact else np.zeros(0),
-            self._cand_map if exact else np.zeros((0, 6)),
+            np.ascontiguousarray(self._cand_map.T) if exact else np.zeros((6, 0)),
             an,
             self._h,
             self._rho * self.fuel_weight,
@@ -299,9 +319,15 @@ class ThrusterAllocator:
 
     @classmethod
     def of(cls, thrusters: Thrusters, fuel_weight: float = 1.0) -> ThrusterAllocator:
-        """Allocator for a scenario's ``thrusters`` section."""
+        """Allocator for a scenario's ``thrusters`` section.
+
+        One object per layout and fuel weight in a process: it holds no state (its arrays are only read), and
+        every run of a campaign would otherwise build the same tables again (6 ms of SVDs and inverses).
+        """
         t = thrusters
-        return cls(t.thrust_n, t.positions_body_m, t.directions_body, fuel_weight=fuel_weight)
+        positions = tuple(tuple(p) for p in t.positions_body_m)
+        directions = tuple(tuple(d) for d in t.directions_body)
+        return _allocator_of(float(t.thrust_n), positions, directions, float(fuel_weight))
 
     # ------------------------------------------------------------------ attainable set
     @staticmethod
@@ -336,8 +362,8 @@ class ThrusterAllocator:
         return self._rank == 6
 
     def wrench(self, open_rates: Array) -> Array:
-        """Body wrench (6,) [force N; torque N m] of open rates (k,)."""
-        return self.matrix @ open_rates
+        """Body wrench (6,) [force N; torque N m] of open rates (k,) (the GNC step's own product)."""
+        return matvec(self.matrix, np.ascontiguousarray(open_rates, dtype=float))
 
     def feasible_scale(self, wrench: Array) -> float:
         """Largest α ≥ 0 with ``α · wrench`` deliverable (inside Z); ``inf`` for a zero wrench.
@@ -431,3 +457,14 @@ class ThrusterAllocator:
     def allocate(self, force_body_n: Array, torque_body_nm: Array) -> Array:
         """Open rates (k,) in [0, 1] for a body force (3,) N and torque (3,) N m."""
         return self.allocate_wrench(np.concatenate([force_body_n, torque_body_nm]))
+
+
+@functools.lru_cache(maxsize=16)
+def _allocator_of(
+    thrust_n: float,
+    positions_body_m: tuple[tuple[float, ...], ...],
+    directions_body: tuple[tuple[float, ...], ...],
+    fuel_weight: float,
+) -> ThrusterAllocator:
+    """The allocator of one layout (:meth:`ThrusterAllocator.of`)."""
+    return ThrusterAllocator(thrust_n, positions_body_m, directions_body, fuel_weight=fuel_weight)

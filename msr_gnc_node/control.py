@@ -39,6 +39,7 @@ from msr_common.jit import njit
 from msr_common.scenario import Control
 
 from .allocation import ThrusterAllocator
+from .small_linalg import matvec_transposed
 
 Array = NDArray[np.float64]
 
@@ -96,7 +97,7 @@ def torque_body(
     rate in LVLH axes.
     """
     theta = rotations.error_vector(q_ref, q_lvlh_body)
-    w_lvlh_b = rotations.dcm(q_lvlh_body).T @ w_lvlh
+    w_lvlh_b = matvec_transposed(rotations.dcm(q_lvlh_body), w_lvlh)
     alpha = -kp * theta - kd * (rate_rel - rate_ref) - _cross(rate_rel, w_lvlh_b)
     w = rate_rel + w_lvlh_b
     return inertia * alpha + _cross(w, inertia * w)
@@ -108,37 +109,37 @@ def limit(
     torque_body: Array,
     full_rank: bool,
     scale: Array,
-    normals_force: Array,
-    normals_torque: Array,
+    normals_force_t: Array,
+    normals_torque_t: Array,
     support: Array,
     applied_scale: Array,
 ) -> tuple[Array, Array]:
     """Scale force (3,) N and torque (3,) N m into the attainable set, torque first.
 
-    ``scale`` (6,) the allocator's normalisation; ``normals_force`` and ``normals_torque`` (F, 3) the force
-    and torque columns of its facet normals, ``support`` (F,) its facet offsets times the margin. Writes
-    (force scale, torque scale) into ``applied_scale`` (2,).
+    ``scale`` (6,) the allocator's normalisation; ``normals_force_t`` and ``normals_torque_t`` (3, F) the
+    force and torque columns of its facet normals, transposed; ``support`` (F,) its facet offsets times the
+    margin. Writes (force scale, torque scale) into ``applied_scale`` (2,).
     """
     if not full_rank:
         applied_scale[0], applied_scale[1] = 1.0, 1.0
         return force_body, torque_body
-    nf = normals_force @ (force_body / scale[:3])
-    nt = normals_torque @ (torque_body / scale[3:])
+    nf = matvec_transposed(normals_force_t, force_body / scale[:3])
+    nt = matvec_transposed(normals_torque_t, torque_body / scale[3:])
+    # Every quotient, then selects: the facets' signs are data, and branching on them mispredicts about
+    # every other facet (more than the divisions cost); the smallest quotient is the same.
     a_t = np.inf
     for i in range(nt.shape[0]):
-        if nt[i] > 0:
-            a = support[i] / nt[i]
-            if a < a_t:
-                a_t = a
+        a = support[i] / nt[i]
+        a = a if nt[i] > 0 else np.inf
+        a_t = a if a < a_t else a_t
     if a_t < 1.0:
         applied_scale[0], applied_scale[1] = 0.0, a_t
         return np.zeros(3), torque_body * a_t
     a_f = np.inf
     for i in range(nf.shape[0]):
-        if nf[i] > 0:
-            a = (support[i] - nt[i]) / nf[i]
-            if a < a_f:
-                a_f = a
+        a = (support[i] - nt[i]) / nf[i]
+        a = a if nf[i] > 0 else np.inf
+        a_f = a if a < a_f else a_f
     a_f = a_f if a_f > 0.0 else 0.0
     a_f = a_f if a_f < 1.0 else 1.0
     applied_scale[0], applied_scale[1] = a_f, 1.0
@@ -166,8 +167,8 @@ def wrench(
     w_lvlh: Array,
     full_rank: bool,
     scale: Array,
-    normals_force: Array,
-    normals_torque: Array,
+    normals_force_t: Array,
+    normals_torque_t: Array,
     support: Array,
     applied_scale: Array,
 ) -> tuple[Array, Array]:
@@ -178,9 +179,9 @@ def wrench(
     :func:`torque_body` and :func:`limit`.
     """
     f_lvlh = force_lvlh(position, velocity, position_ref, velocity_ref, accel_ref, kp_t, kd_t, mass_kg, cw)
-    f_body = rotations.dcm(q_lvlh_body).T @ f_lvlh
+    f_body = matvec_transposed(rotations.dcm(q_lvlh_body), f_lvlh)
     tau = torque_body(q_lvlh_body, rate_rel, q_ref, rate_ref, kp_a, kd_a, inertia, w_lvlh)
-    return limit(f_body, tau, full_rank, scale, normals_force, normals_torque, support, applied_scale)
+    return limit(f_body, tau, full_rank, scale, normals_force_t, normals_torque_t, support, applied_scale)
 
 
 # ---------------------------------------------------------------------------------- controller
@@ -224,12 +225,12 @@ class Controller:
         al = allocator
         self.applied_scale = np.ones(2)
         """(2,) (force scale, torque scale) applied by the last :func:`limit` (written in place)."""
-        normals = al.facet_normals  # split into contiguous halves: the compiled products need contiguous arrays
+        normals_t = al.facet_normals.T  # force and torque halves, each (3, F) and contiguous (matvec_transposed)
         self._limit_settings = (
             al.full_rank,
             al.scale,
-            np.ascontiguousarray(normals[:, :3]),
-            np.ascontiguousarray(normals[:, 3:]),
+            np.ascontiguousarray(normals_t[:3]),
+            np.ascontiguousarray(normals_t[3:]),
             self.margin * al.facet_offsets,
             self.applied_scale,
         )

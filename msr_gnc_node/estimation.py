@@ -25,6 +25,8 @@ which are therefore only ever written in place. The gains are designed with scip
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
@@ -33,6 +35,8 @@ from msr_common import rotations
 from msr_common.compiled_math import norm
 from msr_common.cw import cw_discrete
 from msr_common.jit import njit
+
+from .small_linalg import matvec
 
 Array = NDArray[np.float64]
 Ints = NDArray[np.int64]
@@ -59,6 +63,36 @@ def _kalman_gain(phi: Array, c: Array, q: Array, r: Array) -> Array:
     """
     p = scipy.linalg.solve_discrete_are(phi.T, c.T, q, r)
     return p @ c.T @ np.linalg.inv(c @ p @ c.T + r)
+
+
+# Every run of a campaign designs the same filters: the designs are kept per settings (a few µs instead of
+# 3 ms of scipy, and of far more when the solvers' BLAS threads wait for a busy machine). The arrays are
+# never handed out: each estimator gets copies.
+@functools.lru_cache(maxsize=64)
+def _translation_design(
+    n: float, ts: float, lidar_noise_m: float, bandwidth_radps: float
+) -> tuple[Array, Array, Array]:
+    """The discrete CW model Φ (6, 6), Γ (6, 3) and the steady-state gain K (6, 3) of :class:`TranslationEstimator`."""
+    phi, gamma = cw_discrete(n, ts)
+    phi, gamma = np.ascontiguousarray(phi), np.ascontiguousarray(gamma)
+    sigma2 = max(lidar_noise_m, _MIN_SIGMA) ** 2 / 3.0
+    q_psd = sigma2 * ts * bandwidth_radps**4
+    q = np.zeros((6, 6))
+    qa = _double_integrator_noise(ts, q_psd)
+    for i in range(3):
+        q[np.ix_([i, i + 3], [i, i + 3])] = qa
+    c = np.hstack([np.eye(3), np.zeros((3, 3))])
+    return phi, gamma, _kalman_gain(phi, c, q, sigma2 * np.eye(3))
+
+
+@functools.lru_cache(maxsize=64)
+def _attitude_gains(ts: float, angle_noise_rad: float, bandwidth_radps: float) -> tuple[float, float]:
+    """The per-axis gains (angle, dimensionless; rate, 1/s) of :class:`AttitudeEstimator`."""
+    sigma2 = max(angle_noise_rad, _MIN_SIGMA) ** 2
+    phi = np.array([[1.0, ts], [0.0, 1.0]])
+    q = _double_integrator_noise(ts, sigma2 * ts * bandwidth_radps**4)
+    k = _kalman_gain(phi, np.array([[1.0, 0.0]]), q, np.array([[sigma2]]))
+    return float(k[0, 0]), float(k[1, 0])
 
 
 # ---------------------------------------------------------------------------------- compiled cores
@@ -107,9 +141,9 @@ def translation_propagate(
     for j in range(k_from, k_to):
         slot = j % cap
         if periods[slot] == j:
-            x = phi @ x + gamma @ values[slot]
+            x = matvec(phi, x) + matvec(gamma, values[slot])
         else:
-            x = phi @ x
+            x = matvec(phi, x)
     return x
 
 
@@ -128,7 +162,7 @@ def translation_update(
     """Propagate the state ``x`` (6,) from period ``k_from`` to ``k`` and correct it with the LVLH position
     (3,) m measured at ``t_k``: ``x ← x + K (z - C x)``, ``gain`` K (6, 3). In place; forgets inputs before ``k``."""
     xp = translation_propagate(phi, gamma, x, k_from, k, values, periods)
-    x[:] = xp + gain @ (position_m - xp[:3])
+    x[:] = xp + matvec(gain, position_m - xp[:3])
     prune_inputs(periods, k)
 
 
@@ -265,17 +299,10 @@ class TranslationEstimator:
         if bandwidth_radps <= 0:
             raise ValueError(f"bandwidth_radps={bandwidth_radps} must be positive")
         self.ts = float(ts)
-        phi, gamma = cw_discrete(n, ts)
-        self.phi = np.ascontiguousarray(phi)
-        self.gamma = np.ascontiguousarray(gamma)
-        sigma2 = max(lidar_noise_m, _MIN_SIGMA) ** 2 / 3.0
-        q_psd = sigma2 * ts * bandwidth_radps**4
-        q = np.zeros((6, 6))
-        qa = _double_integrator_noise(ts, q_psd)
-        for i in range(3):
-            q[np.ix_([i, i + 3], [i, i + 3])] = qa
+        phi, gamma, gain = _translation_design(float(n), self.ts, float(lidar_noise_m), float(bandwidth_radps))
+        self.phi, self.gamma = phi.copy(), gamma.copy()
         self.c = np.hstack([np.eye(3), np.zeros((3, 3))])
-        self.gain = _kalman_gain(self.phi, self.c, q, sigma2 * np.eye(3))
+        self.gain = gain.copy()
         """(6, 3) steady-state Kalman gain."""
         self.inputs = _InputHistory(3)
         """Thrust accelerations per period (read by the compiled cores)."""
@@ -340,13 +367,10 @@ class AttitudeEstimator:
         if bandwidth_radps <= 0:
             raise ValueError(f"bandwidth_radps={bandwidth_radps} must be positive")
         self.ts = float(ts)
-        sigma2 = max(angle_noise_rad, _MIN_SIGMA) ** 2
-        phi = np.array([[1.0, ts], [0.0, 1.0]])
-        q = _double_integrator_noise(ts, sigma2 * ts * bandwidth_radps**4)
-        k = _kalman_gain(phi, np.array([[1.0, 0.0]]), q, np.array([[sigma2]]))
-        self.gain_angle = float(k[0, 0])
+        gain_angle, gain_rate = _attitude_gains(self.ts, float(angle_noise_rad), float(bandwidth_radps))
+        self.gain_angle = gain_angle
         """Per-axis gain on the attitude error, dimensionless."""
-        self.gain_rate = float(k[1, 0])
+        self.gain_rate = gain_rate
         """Per-axis gain from the attitude error to the rate, 1/s."""
         self.inputs = _InputHistory(3)
         """Angular accelerations per period (read by the compiled cores)."""

@@ -51,6 +51,7 @@ from .estimation import (
 )
 from .guidance import ApproachGuidance, attitude_reference, reference
 from .modulator import PulseModulator, modulate
+from .small_linalg import matvec
 
 Array = NDArray[np.float64]
 Ints = NDArray[np.int64]
@@ -150,19 +151,19 @@ def gnc_step(
     w_lvlh: Array,
     full_rank: bool,
     scale: Array,
-    normals_force: Array,
-    normals_torque: Array,
+    normals_force_t: Array,
+    normals_torque_t: Array,
     support: Array,
     applied_scale: Array,
     # allocator (its scale is the controller's)
     matrix: Array,
-    facet_normals: Array,
+    facet_normals_t: Array,
     facet_offsets: Array,
     exact: bool,
     u0: Array,
-    u_map: Array,
+    u_map_t: Array,
     cand0: Array,
-    cand_map: Array,
+    cand_map_t: Array,
     an: Array,
     h: Array,
     rho_lambda: float,
@@ -225,7 +226,7 @@ def gnc_step(
     force, torque = wrench(
         p, v, q, w, p_ref, v_ref, a_ref, q_ref, w_ref,
         kp_t, kd_t, kp_a, kd_a, mass_kg, inertia, cw, w_lvlh,
-        full_rank, scale, normals_force, normals_torque, support, applied_scale,
+        full_rank, scale, normals_force_t, normals_torque_t, support, applied_scale,
     )  # fmt: skip
     n = carry.shape[0]
     out[2 * n : 2 * n + 3] = force
@@ -234,7 +235,7 @@ def gnc_step(
     estimate[13:16], estimate[16:19] = p_ref, v_ref
     u, status = allocate_wrench(
         np.concatenate((force, torque)),
-        scale, facet_normals, facet_offsets, exact, u0, u_map, cand0, cand_map, an, h, rho_lambda,
+        scale, facet_normals_t, facet_offsets, exact, u0, u_map_t, cand0, cand_map_t, an, h, rho_lambda,
     )  # fmt: skip
     if status != allocation.ALLOCATED:
         return np.nan, _ALLOCATION_FAILED, status
@@ -247,9 +248,9 @@ def gnc_step(
         return np.nan, _MODULATION_FAILED, status
     out[:n] = clipped
     out[n : 2 * n] = on
-    delivered = matrix @ (on / ts)
+    delivered = matvec(matrix, on / ts)
     if not (
-        store_input(translation_values, translation_periods, j, rotations.dcm(q) @ delivered[:3] / mass_kg)
+        store_input(translation_values, translation_periods, j, matvec(rotations.dcm(q), delivered[:3]) / mass_kg)
         and store_input(attitude_values, attitude_periods, j, delivered[3:] / inertia)
     ):
         return delay, _INPUT_NOT_FINITE, 0
@@ -304,19 +305,19 @@ def gnc_period(
     w_lvlh: Array,
     full_rank: bool,
     scale: Array,
-    normals_force: Array,
-    normals_torque: Array,
+    normals_force_t: Array,
+    normals_torque_t: Array,
     support: Array,
     applied_scale: Array,
     # allocator
     matrix: Array,
-    facet_normals: Array,
+    facet_normals_t: Array,
     facet_offsets: Array,
     exact: bool,
     u0: Array,
-    u_map: Array,
+    u_map_t: Array,
     cand0: Array,
-    cand_map: Array,
+    cand_map_t: Array,
     an: Array,
     h: Array,
     rho_lambda: float,
@@ -391,8 +392,8 @@ def gnc_period(
         attitude_period, attitude_values, attitude_periods, ts, gain_angle, gain_rate, attitude_state, rate_state,
         start_position, axis, start_time_s, capture_time_s, distance_m, v_far, k_slope,
         kp_t, kd_t, kp_a, kd_a, mass_kg, inertia, cw, w_lvlh,
-        full_rank, scale, normals_force, normals_torque, support, applied_scale,
-        matrix, facet_normals, facet_offsets, exact, u0, u_map, cand0, cand_map, an, h, rho_lambda,
+        full_rank, scale, normals_force_t, normals_torque_t, support, applied_scale,
+        matrix, facet_normals_t, facet_offsets, exact, u0, u_map_t, cand0, cand_map_t, an, h, rho_lambda,
         carry, min_on_time_s, rise_time_s, delay_state, delay_phi, delay_sq, delay_nominal_s, delay_bound_s,
         input_delay_steps,
     )  # fmt: skip

@@ -1,8 +1,8 @@
 """Gnc.step (one compiled call) is the chain of its stages' own methods, bit for bit.
 
 The reference below is the chain written with the stages' public methods (estimators, guidance,
-controller, allocator, modulator), as Gnc.step composes them; it checks that the compiled step hands
-every stage its own settings and state.
+controller, allocator, modulator), as Gnc.step composes them, with its products (msr_gnc_node.small_linalg);
+it checks that the compiled step hands every stage its own settings and state.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from msr_common.samples import CommandSample, NavSample
 from msr_common.scenario import load_scenario
 from msr_gnc_node.gnc import Gnc
 from msr_gnc_node.nav_model import NavModel
+from msr_gnc_node.small_linalg import matvec
 
 FAULT_FREE = Path(__file__).resolve().parents[2] / "scenarios" / "fault_free.yaml"
 
@@ -42,7 +43,7 @@ def _chained(gnc: Gnc, nav: NavSample) -> tuple[CommandSample, tuple[np.ndarray,
     cmd = gnc.modulator.command(nav.t_s, gnc.allocator.allocate(force, torque), force, torque)
     delivered = gnc.allocator.wrench(cmd.on_times_s / ts)
     j = k + gnc.input_delay_steps
-    gnc.translation.record_input(j, rotations.dcm(q) @ delivered[:3] / gnc.controller.mass_kg)
+    gnc.translation.record_input(j, matvec(rotations.dcm(q), delivered[:3]) / gnc.controller.mass_kg)
     gnc.attitude.record_input(j, delivered[3:] / gnc.controller.inertia)
     return cmd, (p, v, q, w, ref[0], ref[1])
 
