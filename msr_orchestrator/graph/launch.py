@@ -39,6 +39,21 @@ SHM_OBSERVE_S = 0.5
 """How often the nodes' shared-memory files are looked up while they run (wall seconds)."""
 FULL_DISK_BYTES = 1 << 20
 """Free space under which a failed recorder's file system is reported as full (4 bag chunks)."""
+DDS_PROFILES_ENV = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+"""Where Fast DDS (2.x, 3.x) reads its default profiles; a user's own file, if set, is left in place."""
+FAST_DDS_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <data_writer profile_name="msr_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
+</profiles>
+"""
+"""The nodes' Fast DDS profile. A reliable writer learns that a reader has a sample only from the
+acknowledgement the reader sends back to the writer's next heartbeat; at the default period of 3 s, the
+time owner's last wait for its /clock to be acknowledged by the recorder (``MsrNode.close``, bounded at 2 s)
+took 0.6-2.6 s of every run's end. At 0.1 s it takes a few ms; a heartbeat is one small message per reader."""
 
 
 class RunFailureError(RuntimeError):
@@ -135,6 +150,9 @@ class GraphRun:
         # `python -m` puts on the node's sys.path: a user's fdi.scheme module is found as msr-run found it.
         env = ros_environment(domain_id)
         env[PARENT_PID_ENV] = str(os.getpid())
+        if not any(env.get(name) for name in DDS_PROFILES_ENV):
+            self.folder.dds_profile_file.write_text(FAST_DDS_PROFILE)
+            env[DDS_PROFILES_ENV[0]] = str(self.folder.dds_profile_file)
         # The recorder first: it subscribes to everything; the dynamics last, it starts time.
         order = [topics.RECORDER, *[n for n in self.nodes if n not in (topics.RECORDER, self.driver)], self.driver]
         for node in order:

@@ -1,7 +1,8 @@
 """The run folder of ``msr-run`` and ``msr-replay`` (and of any graph run): one run's files under one root.
 
 DIR/scenario.yaml   the scenario as run (defaults filled in, overrides applied); written at creation
-DIR/params.yaml, DIR/ros_domain_id, DIR/progress.txt, DIR/logs/<node>.log, DIR/logs/shm.json, DIR/bag/
+DIR/params.yaml, DIR/ros_domain_id, DIR/fastdds.xml, DIR/progress.txt, DIR/logs/<node>.log,
+DIR/logs/shm.json, DIR/bag/
                     written by :class:`~msr_orchestrator.graph.launch.GraphRun` while the graph runs
 DIR/result.json     what the run gave (:func:`~msr_orchestrator.graph.summary.run_result` and what the
                     command adds); written when it ends well
@@ -50,6 +51,11 @@ class RunFolder:
     def domain_file(self) -> Path:
         """The run's ROS_DOMAIN_ID, for the live views to join."""
         return self.path / "ros_domain_id"
+
+    @property
+    def dds_profile_file(self) -> Path:
+        """The Fast DDS profile the nodes read (:data:`~msr_orchestrator.graph.launch.FAST_DDS_PROFILE`)."""
+        return self.path / "fastdds.xml"
 
     @property
     def progress_file(self) -> Path:

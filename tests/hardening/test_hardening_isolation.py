@@ -33,12 +33,13 @@ def _payloads(bag: Path) -> dict[str, list[bytes]]:
     return out
 
 
-def test_two_runs_at_once_record_only_their_own_messages(tmp_path: Path) -> None:
-    alone = {}
-    for name, (scenario, args) in CASES.items():
-        res = run_msr(scenario, tmp_path / f"alone-{name}", *args, "--json")
-        assert res.returncode == 0, res.stderr
-        alone[name] = res.json
+def test_two_runs_at_once_record_only_their_own_messages(tmp_path: Path, short_run: Path) -> None:
+    # the stuck-open case alone is the session's short run (the same arguments)
+    alone = {"stuck_open": json.loads((short_run / "result.json").read_text())}
+    scenario, args = CASES["fault_free"]
+    res = run_msr(scenario, tmp_path / "alone-fault_free", *args, "--json")
+    assert res.returncode == 0, res.stderr
+    alone["fault_free"] = res.json
     procs = {
         name: start_msr(scenario, tmp_path / f"together-{name}", *args, "--json")
         for name, (scenario, args) in CASES.items()

@@ -188,13 +188,11 @@ def test_a_run_on_a_domain_where_strangers_speak_fails_before_time_starts_naming
     crowded_domain.assert_named(done.stderr, tmp_path / "run")
 
 
-@pytest.fixture(scope="module")
-def short_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The bag of a short run, for the replays (recorded before any stranger speaks)."""
-    run_dir = tmp_path_factory.mktemp("short") / "run"
-    run = run_msr("stuck_open.yaml", run_dir, *SHORT, timeout=300)
-    assert run.returncode == 0, run.stderr
-    return run_dir / "bag"
+@pytest.fixture
+def short_bag(short_run: Path) -> Path:
+    """The bag of the session's short run, for the replays (recorded before any stranger speaks: a
+    session fixture is set up before the test's own)."""
+    return short_run / "bag"
 
 
 def test_a_replay_on_a_domain_where_strangers_speak_fails_naming_them(
