@@ -26,6 +26,7 @@ from msr_orchestrator.bag.writer import BagWriter
 from msr_orchestrator.graph.launch import GraphRun
 from msr_orchestrator.studies.campaign.runner import run_campaign
 from msr_orchestrator.studies.fast_path import fly, replay_fdi
+from msr_orchestrator.warm_up import JOBS
 from msr_ros.timing import read_timing
 
 BARE = "msr_orchestrator.studies.bare_chain"
@@ -140,24 +141,27 @@ def campaign_throughput(
 
 
 _TIMED_WARM_UP = (
-    "import time; t0 = time.perf_counter(); from msr_orchestrator.warm_up import warm_up; "
-    "t1 = time.perf_counter(); first = warm_up(); again = warm_up(); print(t1 - t0, first, again)"
+    "import sys, time; t0 = time.perf_counter(); from msr_orchestrator.warm_up import warm_up; "
+    "t1 = time.perf_counter(); first = warm_up(jobs=int(sys.argv[1])); again = warm_up(jobs=1); "
+    "print(t1 - t0, first, again)"
 )
 
 
 def compilation(work: Path) -> dict[str, float]:
     """What compiling the cores costs: a fresh process running :func:`msr_orchestrator.warm_up.warm_up` twice,
-    first with an empty numba cache (as on a fresh clone), then another with the cache the first one wrote
-    (as every later process: a node, a test, a campaign worker on another machine).
+    first with an empty numba cache (as on a fresh clone, and as ``make`` runs it: its two processes at once),
+    then another with the cache the first one wrote (as every later process: a node, a test, a campaign
+    worker on another machine: one process).
 
-    In each process the first call minus the second (the same short flight, every core then in memory) is
-    the cost of compiling, or of loading the cached machine code, s; ``import_s`` is the imports before it.
+    In each process the first call minus the second (the same short flight in one process, every core then in
+    memory) is the cost of compiling, or of loading the cached machine code, s; ``import_s`` is the imports
+    before it.
     """
     env = {**os.environ, "NUMBA_CACHE_DIR": str(work / "numba-cache")}
     out: dict[str, float] = {}
-    for name in ("compile_s", "load_s"):
+    for name, jobs in (("compile_s", JOBS), ("load_s", 1)):
         done = subprocess.run(
-            [sys.executable, "-c", _TIMED_WARM_UP], env=env, capture_output=True, text=True, check=True
+            [sys.executable, "-c", _TIMED_WARM_UP, str(jobs)], env=env, capture_output=True, text=True, check=True
         )
         imports, first, again = (float(x) for x in done.stdout.split())
         out[name] = first - again

@@ -169,9 +169,10 @@ def flight_loop(
             phase = WORLD
         if k < n_steps:
             applied_for = k - 1 if k > 0 else NOT_APPLIED
+            # A typed flag, not the literal True: the one signature World.apply compiles and loads.
             status, n_pulses = apply_command(
                 pulses, pulse_end, pulse_count[0], applied_for, k, period_s, command_t_s[k], delay_s[k],
-                on_times_s[k], rise_times_s[k], True,
+                on_times_s[k], rise_times_s[k], np.bool_(True),
             )  # fmt: skip
             if status == PULSES_FULL:
                 return WORLD_NO_ROOM, k, WORLD, 0, status
