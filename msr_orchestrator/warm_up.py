@@ -70,7 +70,13 @@ def warm_up(path: Path = DEFAULT_SCENARIO, jobs: int | None = None) -> float:
             [sys.executable, "-m", "msr_orchestrator.warm_up", str(path), "--schemes-only"],
             env={**os.environ, "PYTHONPATH": path_env},
         )
-    flight = fly(scenario)
+    try:
+        flight = fly(scenario)
+    except BaseException:
+        if helper is not None:
+            helper.kill()
+            helper.wait()
+        raise
     if helper is not None and helper.wait() != 0:
         raise RuntimeError(f"warm-up: the process compiling the FDI schemes exited {helper.returncode}")
     _replay_schemes(path, flight)
