@@ -326,13 +326,41 @@ detected_by, fault_kind, magnitude, onset_estimate_s, excess_scores (8), deficit
 _FDI_STATUS = _encoder(*STAMP, *_string("target_lvlh"), *FDI_STATUS_FIXED)
 
 
+FDI_STATUS_FLOATS = 33
+"""float64 fields of an ``msr_interfaces/FdiStatus`` after its header, in message order: residual (3),
+residual_norm, threshold, correlations (8), statistic, statistic_threshold, magnitude, onset_estimate_s,
+excess_scores (8), deficit_scores (8) (:func:`encode_fdi_status_fields`' ``floats``)."""
+FDI_STATUS_INTS = 10
+"""Its bool and uint8 fields, in message order: armed, detected, sigma (3), isolated_thruster, confirmed,
+validity, detected_by, fault_kind (:func:`encode_fdi_status_fields`' ``ints``)."""
+
+
+def encode_fdi_status_fields(floats: np.ndarray, ints: np.ndarray, t_ns: int) -> bytes:
+    """``msr_interfaces/FdiStatus`` stamped ``t_ns`` (ns) of the fields in message order: ``floats`` (float64,
+    the first :data:`FDI_STATUS_FLOATS` read) and ``ints`` (int64, the first :data:`FDI_STATUS_INTS` read; the
+    bools 0 or 1), as a scheme writes them in place (no record per status)."""
+    f, i = floats.tolist(), ints.tolist()
+    return _FDI_STATUS.pack(
+        ENCAPSULATION, *_sec_nsec(t_ns), *_TARGET_LVLH, *f[0:5], *i[0:7], *f[5:13], i[7], *f[13:15], *i[8:10],
+        *f[15:FDI_STATUS_FLOATS],
+    )  # fmt: skip
+
+
 def encode_fdi_status(status: FdiSample, t_ns: int) -> bytes:
     """``msr_interfaces/FdiStatus`` stamped ``t_ns`` (ns), as :func:`msr_common.wire.fill_fdi_status`."""
-    return _FDI_STATUS.pack(
-        ENCAPSULATION, *_sec_nsec(t_ns), *_TARGET_LVLH, *status.residual.tolist(), float(status.residual_norm),
-        float(status.threshold), bool(status.armed), bool(status.detected), *status.sigma,
-        int(status.isolated_thruster), bool(status.confirmed), *status.correlations.tolist(), int(status.validity),
-        float(status.statistic), float(status.statistic_threshold), int(status.detected_by), int(status.fault_kind),
-        float(status.magnitude), float(status.onset_estimate_s), *status.excess_scores.tolist(),
-        *status.deficit_scores.tolist(),
+    floats = np.array(
+        [
+            *status.residual.tolist(), float(status.residual_norm), float(status.threshold),
+            *status.correlations.tolist(), float(status.statistic), float(status.statistic_threshold),
+            float(status.magnitude), float(status.onset_estimate_s), *status.excess_scores.tolist(),
+            *status.deficit_scores.tolist(),
+        ]
     )  # fmt: skip
+    ints = np.array(
+        [
+            bool(status.armed), bool(status.detected), *status.sigma, int(status.isolated_thruster),
+            bool(status.confirmed), int(status.validity), int(status.detected_by), int(status.fault_kind),
+        ],
+        dtype=np.int64,
+    )  # fmt: skip
+    return encode_fdi_status_fields(floats, ints, t_ns)

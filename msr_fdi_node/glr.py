@@ -270,6 +270,19 @@ def _rows_needed(keys: Ints, cleared: bool, periods: int) -> int:
 
 
 @njit
+def booking_rows_needed(
+    pulses_read: bool, on_s: Array, rise_s: Array, delay_s: float, settings: Array, keys: Ints
+) -> int:
+    """0 when the bookings ``keys`` (B,) have room for a command's pulses (on-times, rise times (n_thr,) and delay,
+    s; ``pulses_read`` they could be read), else the rows they need, known before the sample is processed: what
+    :func:`glr_step` asks for, or more when a gap clears the bookings first, for a caller that must not repeat the
+    sample's other work (the ``paper+glr`` scheme's compiled step)."""
+    if not pulses_read or validity_error(on_s, rise_s, delay_s) != 0:
+        return 0
+    return _rows_needed(keys, False, _periods(settings[TS], delay_s, on_s, rise_s))
+
+
+@njit
 def _book_pulses(
     keys: Ints,
     booked: Array,

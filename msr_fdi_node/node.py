@@ -7,6 +7,11 @@ open rates that were acting when the LIDAR measured), and publishes the status s
 sample whose command has not arrived yet waits for it; one whose command never comes (a later
 command arrived first) is answered NO_COMMAND. The scheme (parameters ``fdi.*``) is built at
 start-up; its name is logged, and its description (the paper's design report) when it has one.
+
+A scheme that offers ``step_fields`` (``paper+glr``, :class:`msr_fdi_node.combined.PaperAndGlr`) writes each
+status's fields in place, in the message's order, and the node encodes those
+(:func:`msr_common.cdr.encode_fdi_status_fields`): no record is built per sample. Any other is stepped and its
+record encoded.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ class FdiNode(MsrNode):
         for line in describe() if describe is not None else ():
             self.get_logger().info(line)
         self.pub = self.publisher(FdiStatus, topics.FDI_STATUS)
+        self.step_fields = getattr(self.fdi, "step_fields", None)  # optional (msr_fdi_node.scheme)
         self.matcher = CommandMatcher()
         self.timing = TimingLog(self._param("run.timing_file"))
         self.create_subscription(NavSolution, topics.NAV_SOLUTION, self._on_nav, qos.DATA, raw=True)
@@ -48,9 +54,15 @@ class FdiNode(MsrNode):
     def _process(self) -> None:
         for nav, cmd in self.matcher.ready():
             started = time.time_ns()
-            status = self.fdi.step(nav, cmd)
-            core = time.time_ns() - started
-            self.pub.publish(cdr.encode_fdi_status(status, wire.to_ns(nav.t_s)))
+            if self.step_fields is not None:
+                floats, ints = self.step_fields(nav, cmd)
+                core = time.time_ns() - started
+                data = cdr.encode_fdi_status_fields(floats, ints, wire.to_ns(nav.t_s))
+            else:
+                status = self.fdi.step(nav, cmd)
+                core = time.time_ns() - started
+                data = cdr.encode_fdi_status(status, wire.to_ns(nav.t_s))
+            self.pub.publish(data)
             if self.timing.enabled:
                 self.timing.record(wire.to_ns(nav.t_s), started, core)
 

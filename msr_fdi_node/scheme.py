@@ -11,7 +11,11 @@ raising on bad input. It is built from its settings and design inputs
 
 A scheme may also offer ``describe() -> list[str]``: lines on how it was designed and what it
 tests (the paper's scheme gives its design report and J_T), which the FDI node logs at start-up.
-It is optional, so it is not part of the protocol: callers look it up with ``getattr``.
+It is optional, so it is not part of the protocol: callers look it up with ``getattr``. So is
+``step_fields(nav, command) -> (floats, ints)``: :meth:`FdiScheme.step`'s status as the fields of
+``msr_interfaces/FdiStatus`` in message order, in the scheme's own arrays
+(:func:`msr_common.cdr.encode_fdi_status_fields` reads them), which the FDI node publishes instead of encoding
+a record (``paper+glr`` offers it).
 
 The paper's scheme, :class:`msr_fdi_node.fdi.Fdi`, is one implementation; ``fdi.scheme`` names the one
 that runs (:mod:`msr_fdi_node.schemes`).

@@ -46,8 +46,8 @@ JOBS = 2
 
 
 def warm_up(path: Path = DEFAULT_SCENARIO, jobs: int | None = None) -> float:
-    """Fly :data:`SHORT` on ``path``'s scenario and replay every built-in scheme and :data:`VARIANTS` on it; the
-    wall time, s.
+    """Fly :data:`SHORT` on ``path``'s scenario, replay every built-in scheme and :data:`VARIANTS` on it and step
+    each scheme once (:func:`_replay_schemes`); the wall time, s.
 
     With ``jobs`` 2, a second process compiles the schemes meanwhile (:func:`compile_schemes`, this module run
     with ``--schemes-only``, importing the packages of this checkout). By default :data:`JOBS` when nothing
@@ -84,9 +84,12 @@ def warm_up(path: Path = DEFAULT_SCENARIO, jobs: int | None = None) -> float:
 
 
 def _replay_schemes(path: Path, flight: Flight) -> None:
-    """Replay every built-in scheme and :data:`VARIANTS` (with ``path``'s settings) on ``flight``."""
+    """Replay every built-in scheme and :data:`VARIANTS` (with ``path``'s settings) on ``flight``, and step each
+    built-in scheme once more: the FDI node's per-sample call is another compiled entry than the replay."""
     for name in BUILTIN:
-        replay_fdi(flight, scheme_from_scenario(with_scheme(flight.scenario, name)))
+        scheme = scheme_from_scenario(with_scheme(flight.scenario, name))
+        replay_fdi(flight, scheme)
+        scheme.step(flight.nav.sample(1), flight.command.sample(0))  # the FDI node's per-sample call
     for variant in VARIANTS:
         replay_fdi(flight, scheme_from_scenario(load_scenario(path, overrides=SHORT + variant)))
 
