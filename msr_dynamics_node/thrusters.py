@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linprog
 
 from msr_common.jit import njit
 from msr_common.scenario import N_THRUSTERS, Fault, FaultType, Thrusters
@@ -138,6 +137,8 @@ def positive_spanning(matrix: Array, tol: float = 1e-9) -> SpanningResult:
     tol : float
         ``spans`` is ``margin > tol * max|matrix|``.
     """
+    from scipy.optimize import linprog  # an analysis, not a run's: 0.6 s of every node's start otherwise
+
     A = np.asarray(matrix, dtype=float)
     if A.ndim != 2 or A.shape[1] < 1:
         raise ValueError(f"matrix must be 2-D with at least one column, got shape {A.shape}")

@@ -30,8 +30,6 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize
-from scipy.signal import cont2discrete
 
 from msr_common.jit import CACHE_DIR
 from msr_common.scenario import Scenario
@@ -42,6 +40,7 @@ from msr_fdi_node.eigenstructure import (
     residual_weighting,
 )
 from msr_fdi_node.frequency import band_min_sigma, hinf_norm, sigma_batch
+from msr_fdi_node.isolation import fault_impulse_response
 from msr_fdi_node.model import AugmentedModel, cw_model, pade_augmentation, thruster_matrix
 
 Array = NDArray[np.float64]
@@ -258,6 +257,14 @@ class Design:
     eigenstructure: EigenstructureResult
     report: DesignReport
 
+    @functools.cached_property
+    def fault_response(self) -> Array:
+        """Markov parameters h_n (L, 3, n_f) of the fault error system (16), m per N
+        (:func:`~msr_fdi_node.isolation.fault_impulse_response`), the direction rule's deficit model. Stored
+        with the design (:func:`cached_design`): 0.1 s to compute and 0.7 s of scipy.signal import at every
+        FDI node's start otherwise."""
+        return fault_impulse_response(self.cont[0], self.Ef, self.W @ self.C_model, self.ts_s)
+
 
 def _residual_generator(A0: Array, B: Array, C: Array, L: Array, W: Array) -> tuple[Array, Array, Array, Array]:
     Ac = A0 - L @ C
@@ -268,6 +275,8 @@ def _residual_generator(A0: Array, B: Array, C: Array, L: Array, W: Array) -> tu
 def _tustin(sys: tuple[Array, Array, Array, Array], ts: float) -> tuple[Array, Array, Array, Array]:
     """(A, B, C, D) of the Tustin (bilinear) discretisation at ``ts`` s, without prewarping; the same as
     ``control.c2d(sys, ts, 'tustin')`` (tested), without python-control's import at every FDI node start."""
+    from scipy.signal import cont2discrete  # design time only: 0.7 s of every FDI node's start otherwise
+
     Ad, Bd, Cd, Dd, _ = cont2discrete(sys, ts, method="bilinear")
     return Ad, Bd, Cd, Dd
 
@@ -467,6 +476,8 @@ def optimise_eigenvalues(inputs: DesignInputs, max_evaluations: int = 400) -> tu
         penalty = 10.0 * max(0.0, noise / noise_paper - 1.0) + (1.0 if cond > 1e10 else 0.0)
         return -j + penalty
 
+    from scipy.optimize import minimize  # design time only: 0.6 s of every FDI node's start otherwise
+
     starts = np.log(-lam0[[0, 3, 6]])
     best = minimize(
         cost, starts, method="Nelder-Mead", options={"maxfev": max_evaluations, "xatol": 1e-4, "fatol": 1e-7}
@@ -541,5 +552,6 @@ def cached_design(inputs: DesignInputs) -> Design:
     design = _load_stored(inputs)
     if design is None:
         design = make_design(inputs)
+        design.fault_response  # noqa: B018 -- computed before it is stored, so that no later process computes it
         _store(inputs, design)
     return design

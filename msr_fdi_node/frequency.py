@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize_scalar
 
 Array = NDArray[np.float64]
 CArray = NDArray[np.complex128]
@@ -88,6 +87,8 @@ def hinf_norm(
     w_peak : float
         Frequency of the peak, rad/s (``inf`` when the peak is the feedthrough D at ω → ∞).
     """
+    from scipy.optimize import minimize_scalar  # design time only: 0.6 s of every FDI node's start otherwise
+
     if dt is not None:
         w_max = min(w_max, np.pi / dt)
 

@@ -108,7 +108,6 @@ Limits (what it still cannot separate):
 
 from __future__ import annotations
 
-import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -116,7 +115,6 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import cont2discrete
 
 from msr_common.jit import njit
 from msr_fdi_node.gate import all_finite
@@ -663,6 +661,8 @@ def fault_impulse_response(
     max_len : int
         Longest response computed, samples.
     """
+    from scipy.signal import cont2discrete  # once per design: 0.7 s of every FDI node's start otherwise
+
     n_r, n_f = H.shape[0], E.shape[1]
     Phi, Gamma, C_d, D_d, _ = cont2discrete((A, E, H, np.zeros((n_r, n_f))), ts_s, method="bilinear")
     h = np.empty((max_len, n_r, n_f))
@@ -676,25 +676,6 @@ def fault_impulse_response(
     keep = np.flatnonzero(tail <= rel_tol * tail[0])
     length = int(keep[0]) if keep.size else max_len
     return np.ascontiguousarray(h[: max(length, 1)])
-
-
-_Key = tuple[bytes, tuple[int, ...]]
-
-
-def _key(a: Array) -> _Key:
-    """A float64 matrix as a hashable value (its bytes and shape)."""
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    return a.tobytes(), a.shape
-
-
-@functools.lru_cache(maxsize=16)
-def _memoised_response(A: _Key, E: _Key, H: _Key, ts_s: float) -> Array:
-    """:func:`fault_impulse_response` memoised on its matrices' values (≈ 0.1 s each, once per design, not per run).
-
-    The array is shared by the rules of one design, which only read it.
-    """
-    A_, E_, H_ = (np.frombuffer(b, dtype=np.float64).reshape(shape) for b, shape in (A, E, H))
-    return fault_impulse_response(A_, E_, H_, ts_s)
 
 
 # rows of the numbers table the direction kernels fill (DirectionAssessment's per-thruster arrays)
@@ -1139,8 +1120,7 @@ class DirectionRule:
         Ac = design.cont[0]
         H = design.W @ design.C_model
         dc = H @ np.linalg.solve(-Ac, design.Ef)
-        response = _memoised_response(*(_key(m) for m in (Ac, design.Ef, H)), float(design.ts_s))
-        return cls(np.linalg.pinv(dc), design.thruster_matrix, min_rate, response)
+        return cls(np.linalg.pinv(dc), design.thruster_matrix, min_rate, design.fault_response)
 
     @property
     def memory(self) -> int:

@@ -66,6 +66,9 @@ def test_a_new_process_reads_the_stored_design_back_bit_for_bit(
     assert calls == [1], "the second process designed again instead of reading the stored design"
     _assert_same(first, again)
     _assert_same(first, make_design(inputs))
+    # the direction rule's impulse response comes stored with the design, as computed: no process recomputes it
+    assert "fault_response" in vars(again)
+    np.testing.assert_array_equal(again.fault_response, make_design(inputs).fault_response)
 
 
 def test_other_inputs_get_their_own_design(store: Path, monkeypatch: pytest.MonkeyPatch) -> None:
