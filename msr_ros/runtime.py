@@ -14,7 +14,6 @@ rclpy) until it is finished or told to stop, then waits for its messages to be a
 from __future__ import annotations
 
 import math
-import os
 import signal
 import sys
 import threading
@@ -308,15 +307,6 @@ def main_for(factory: Callable[[], MsrNode]) -> None:
             signal.alarm(SHUTDOWN_DEADLINE_S)
         if node is not None:
             node.destroy_node()
-        context = rclpy.get_default_context()
         if rclpy.ok():
             rclpy.shutdown()
-        context.destroy()  # the DDS participant and its shared-memory files, which os._exit would leave
-    if code == 0:
-        # Finished cleanly, the node closed what it wrote (bag, timing file, progress) and the participant is
-        # gone: the interpreter's own teardown (numba's and llvmlite's modules) would add about 0.8 s to every
-        # node's stop. An error path keeps it, so that whatever a failed node left open is still flushed.
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(0)
     sys.exit(code)
