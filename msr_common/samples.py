@@ -100,6 +100,38 @@ class FaultSample:
     active: bool
 
 
+MODE_NOMINAL, MODE_RECONFIGURED, MODE_CAM = range(3)
+"""Modes of :class:`FdirDecision` (``msr_interfaces/FdirCommand``'s MODE_* constants)."""
+ACTION_NONE, ACTION_SWITCH_BRANCH, ACTION_CLOSE_VALVE, ACTION_CAM = range(4)
+"""Actions of :class:`FdirDecision` (``msr_interfaces/FdirCommand``'s ACTION_* constants)."""
+BRANCH_A, BRANCH_B = range(2)
+"""Thruster branches: the 8 channels drive thrusters 1..8 (A) or 9..16 (B)."""
+
+
+@dataclass(frozen=True)
+class FdirDecision:
+    """The recovery's decision after the FDI status stamped ``t_s`` (published as ``msr_interfaces/FdirCommand``).
+
+    Thruster management and the world act on it from the next control period, ``t_s + Ts``.
+    """
+
+    t_s: float
+    mode: int
+    """:data:`MODE_NOMINAL`, :data:`MODE_RECONFIGURED` or :data:`MODE_CAM`; it only moves forward."""
+    action: int
+    """What was decided at this sample (:data:`ACTION_NONE` at every other)."""
+    branch: int
+    """:data:`BRANCH_A` or :data:`BRANCH_B`: the branch the 8 channels drive."""
+    channel_available: Flags
+    """(8,) channels thruster management may allocate to."""
+    valve_closed: Flags
+    """(n_valves,) valves commanded closed (``thrusters.valves``)."""
+    isolated_thruster: int = 0
+    """The thruster the reconfiguration answers, 1..8; 0 before any."""
+    reason: str = ""
+    """The rule that decided at this sample, in words; empty when none did."""
+
+
 @dataclass(frozen=True)
 class FdiSample:
     """FDI output for one NAV sample (published as ``msr_interfaces/FdiStatus``).

@@ -276,6 +276,33 @@ class Delay(_Strict):
         return self
 
 
+class Branch(_Strict):
+    """A redundant thruster branch (B): 8 more thrusters, numbered 9..16, driven by the same 8 channels of
+    thruster management when the drive electronics are switched to it (a recovery's action; branch A flies
+    until then). Rendezvous chasers carry such a second, separately valved set so that one thruster failure
+    is tolerated; no layout of the MSR chaser's branches is public, so the layout defaults to branch A's (each
+    B thruster beside its A twin, chosen). The count is the channels', 8."""
+
+    positions_body_m: Annotated[list[Vec3], Field(min_length=N_THRUSTERS, max_length=N_THRUSTERS)] | None = None
+    """Positions of thrusters 9..16 in the body frame, m (null: branch A's), each within 100 m of the centre of mass."""
+    directions_body: Annotated[list[Vec3], Field(min_length=N_THRUSTERS, max_length=N_THRUSTERS)] | None = None
+    """Unit thrust directions of thrusters 9..16, body frame (null: branch A's)."""
+
+
+class Valves(_Strict):
+    """The latch valves between the propellant tanks and the thrusters. A closed valve stops every thruster
+    it feeds, whatever that thruster's fault: a stuck-open valve seat downstream of it gets no propellant."""
+
+    feeds: Annotated[list[Annotated[list[Annotated[int, Field(ge=1, le=2 * N_THRUSTERS)]], Field(min_length=1)]],
+                     Field(min_length=1, max_length=2 * N_THRUSTERS)] | None = None  # fmt: skip
+    """The thrusters each valve feeds, by number (1..8 branch A, 9..16 branch B); each thruster through
+    exactly one valve. Null: one valve per thruster (the finest isolation a recovery can make)."""
+    closing_time_s: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)] = 0.05
+    """From the close command to no flow, s. Reference 50 ms, chosen: latching isolation valves of this class
+    switch in 10-50 ms (the slow end taken); the recovery commands at a control instant, so the thrust stops
+    this long after it. Chosen bound: 10 s."""
+
+
 class Thrusters(_Strict):
     thrust_n: Annotated[float, Field(ge=1e-3, le=1e4, allow_inf_nan=False)]
     """Thrust of each thruster fully open, N (reference 22 N). Chosen bounds: 1 mN (cold-gas micro-thrusters;
@@ -299,8 +326,50 @@ class Thrusters(_Strict):
     run's outcome reads it (the flown mass is constant over a 20 m approach: about 1 kg of 2000). Chosen
     bounds: 10 s (below cold gas, about 70 s) to 10^4 s (above ion engines)."""
 
+    branch_b: Branch | None = None
+    """The redundant thruster branch B (thrusters 9..16), or null for a chaser with branch A alone."""
+    valves: Valves = Valves()
+    """The latch valves that feed the thrusters of both branches."""
+
+    @property
+    def n_physical(self) -> int:
+        """Thrusters on board: 8 (branch A) or 16 (A then B)."""
+        return N_THRUSTERS * (1 if self.branch_b is None else 2)
+
+    def valve_feeds(self) -> list[list[int]]:
+        """The thrusters (numbers 1..n_physical) each valve feeds: ``valves.feeds``, or one valve per thruster."""
+        if self.valves.feeds is not None:
+            return [list(f) for f in self.valves.feeds]
+        return [[i] for i in range(1, self.n_physical + 1)]
+
+    def branch_layout(self, branch: int) -> tuple[list[list[float]], list[list[float]]]:
+        """Positions (8, 3) m and unit directions (8, 3) of branch ``branch`` (0: A, 1: B), body frame."""
+        if branch == 0:
+            return self.positions_body_m, self.directions_body
+        b = self.branch_b
+        if b is None:
+            raise ValueError("thrusters.branch_b is null: the chaser has no branch B")
+        return (
+            self.positions_body_m if b.positions_body_m is None else b.positions_body_m,
+            self.directions_body if b.directions_body is None else b.directions_body,
+        )
+
     @model_validator(mode="after")
     def _geometry(self) -> Thrusters:
+        feeds = self.valves.feeds
+        if feeds is not None:
+            fed = sorted(i for f in feeds for i in f)
+            if fed != list(range(1, self.n_physical + 1)):
+                raise ValueError(
+                    f"valves.feeds={feeds} must feed each of the thrusters 1..{self.n_physical} through exactly one valve"
+                )
+        if self.branch_b is not None:
+            for name in ("positions_body_m", "directions_body"):
+                for i, v in enumerate(getattr(self.branch_b, name) or []):
+                    if name == "positions_body_m" and _norm(v) > 100.0:
+                        raise ValueError(f"branch_b.positions_body_m.{i}={v} is more than 100 m from the centre of mass")
+                    if name == "directions_body" and abs(_norm(v) - 1.0) > 1e-6:
+                        raise ValueError(f"branch_b.directions_body.{i}={v} must be a unit vector (norm {_norm(v):.6g})")
         for i, p in enumerate(self.positions_body_m):
             if _norm(p) > 100.0:
                 raise ValueError(f"positions_body_m.{i}={p} is more than 100 m from the centre of mass")
@@ -380,6 +449,50 @@ class Mission(_Strict):
     """Radius of the sphere about the target that the chaser may enter only once captured, m (0: none).
     Reference 0.5 m, chosen: inside the 1 m of the reference capture point, outside the 0.125 m radius of
     the container. Bound: MAX_RANGE_M (10 km)."""
+
+
+class Cam(_Strict):
+    """The collision avoidance manoeuvre: a boost away from the target along the approach line to a hold
+    point, then hold. It is the retreat Fehse 2003 (ch. 4, approach safety and collision avoidance) describes for
+    the final approach: a manoeuvre opposite to the approach direction, which leaves the corridor's axis
+    and cannot bring the chaser nearer to the target. Here thruster management flies it, closed loop, on
+    the thrusters the recovery left available."""
+
+    retreat_speed_mps: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = 0.05
+    """Speed of the retreat along the approach line, m/s. Reference 5 cm/s, chosen: 2.5 times the far closing
+    speed of the approach (guidance.closing_speed_far_mps, 2 cm/s), which reverses a 1 cm/s closing within a
+    few seconds of 22 N thrust. Chosen bound: 1 m/s."""
+    hold_range_m: Annotated[float, Field(gt=0.0, le=MAX_RANGE_M, allow_inf_nan=False)] = 10.0
+    """Range from the target of the hold point, on the approach line, m. Reference 10 m, chosen: half way back
+    along the last 20 m, outside any keep-out sphere. Bound: MAX_RANGE_M (10 km)."""
+    time_margin_s: Annotated[float, Field(gt=0.0, le=1e5, allow_inf_nan=False)] = 120.0
+    """A CAM is made when the chaser is not in the capture box this long after the guidance's planned capture
+    instant, s. Reference 120 s, chosen: the capture window of a passive container is not bounded by the
+    target (it drifts with the chaser), so the margin bounds the time lost. Chosen bound: 10^5 s."""
+
+
+class Recovery(_Strict):
+    """What the on-board recovery (``msr_fdir``) does with the FDI's diagnosis.
+
+    * ``none``: nothing (the flight is the FDI's open loop; no recovery node runs).
+    * ``switch_branch``: on the first confirmed isolation, close the isolated thruster's valve(s) and switch
+      the 8 thruster channels to branch B (``thrusters.branch_b`` must exist).
+    * ``close_valve``: on the first confirmed isolation, close the isolated thruster's valve(s) and allocate
+      over branch A's remaining thrusters (7 of 8 do not positively span the wrench space on the reference
+      layout: the policy shows why branch B is carried).
+
+    With either of the last two, a CAM (``cam``) is made whenever the capture can no longer be met: the NAV
+    position outside the corridor (``mission.corridor_half_angle_deg``), or no capture ``cam.time_margin_s``
+    after the planned instant."""
+
+    policy: Literal["none", "switch_branch", "close_valve"] = "none"
+    """The recovery policy (see the section)."""
+    added_latency_s: Annotated[float, Field(ge=0.0, le=1e4, allow_inf_nan=False)] = 0.0
+    """Extra time between the FDI's confirmed isolation and the recovery's action, s: a whole number of
+    control periods. 0 in flight; the latency study sets it to find how late an isolation may come. Chosen
+    bound: 10^4 s."""
+    cam: Cam = Cam()
+    """The collision avoidance manoeuvre."""
 
 
 class Fault(_Strict):
@@ -625,7 +738,7 @@ class Scenario(_Strict):
     chaser: Chaser
     """The chaser spacecraft, its inertia and initial state."""
     thrusters: Thrusters
-    """The chaser's 8 thrusters and their modulator."""
+    """The chaser's thrusters (branch A's 8, optionally branch B's 8), their valves and their modulator."""
     nav: Nav
     """Sensor errors and latency of the NAV solution."""
     guidance: Guidance
@@ -641,6 +754,8 @@ class Scenario(_Strict):
     (relative to the scenario file) to a YAML file holding the section."""
     mission: Mission = Mission()
     """The corridor, capture box and keep-out sphere the run's outcome is measured against."""
+    recovery: Recovery = Recovery()
+    """What the recovery does with the FDI's diagnosis (``none``: nothing)."""
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
@@ -700,6 +815,14 @@ class Scenario(_Strict):
                 )
         if self.dispersions is not None:
             self._check_dispersions(self.dispersions)
+        rec = self.recovery
+        if rec.policy == "switch_branch" and th.branch_b is None:
+            raise ValueError("recovery.policy=switch_branch needs a branch to switch to: thrusters.branch_b is null")
+        if not _whole(rec.added_latency_s / ts):
+            raise ValueError(
+                f"recovery.added_latency_s={rec.added_latency_s} must be a whole number of control periods "
+                f"(time.control_period_s={ts})"
+            )
         pade_pole = -2.0 / th.delay.nominal_s
         for lam in self.fdi.eigenvalues:
             if abs(lam - pade_pole) < 1e-6 * abs(pade_pole):
@@ -839,7 +962,7 @@ def describe_validation_error(err: ValidationError, root: type[BaseModel]) -> st
             section = _section_at(loc, root)
             if loc and section is not None:
                 names = "|".join(sorted(section.model_fields, key=len, reverse=True))
-                text = re.sub(rf"(?<![\w.])({names})(?=(\.\d+)?=)", rf"{path}.\1", text)
+                text = re.sub(rf"(?<![\w.])({names})(?=(\.\w+)*=)", rf"{path}.\1", text)
             lines.append(text)
         else:
             lines.append(f"{path}: {msg} (given {given})")

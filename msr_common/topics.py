@@ -12,6 +12,8 @@ DYNAMICS = "msr_dynamics"
 NAV = "msr_nav"
 GNC = "msr_gnc"
 FDI = "msr_fdi"
+FDIR = "msr_fdir"
+"""The recovery: it runs only when the scenario's ``recovery.policy`` is not ``none`` (:func:`graph_nodes`)."""
 RECORDER = "msr_recorder"
 PLAYER = "msr_player"
 """Replays a bag: publishes the recorded topics of the nodes it stands for."""
@@ -29,6 +31,8 @@ NAV_SOLUTION = "/msr/nav/solution"
 THRUSTER_COMMAND = "/msr/gnc/thruster_command"
 WRENCH_COMMAND = "/msr/gnc/wrench"
 FDI_STATUS = "/msr/fdi/status"
+VALVE_STATE = "/msr/thrusters/valves"
+FDIR_COMMAND = "/msr/fdir/command"
 READY = "/msr/ready"
 RECORDER_PROGRESS = "/msr/recorder/progress"
 """std_msgs/UInt64: /clock messages recorded so far, every RECORDER_REPORT_STEPS; the dynamics
@@ -119,14 +123,48 @@ TOPICS: tuple[Topic, ...] = (
         FDI_STATUS,
         "msr_interfaces/msg/FdiStatus",
         FDI,
-        (DYNAMICS, PLAYER),  # they count the statuses to keep the FDI in their lockstep
+        (DYNAMICS, PLAYER, FDIR),  # the first two count the statuses to keep the FDI in their lockstep
         "10 Hz",
         "residual, norm, threshold, detection, isolation, confirmation, validity",
+    ),
+    Topic(
+        VALVE_STATE,
+        "msr_interfaces/msg/ValveState",
+        DYNAMICS,
+        (),
+        "10 Hz",
+        "latch valves open or closed and the branch the thruster channels drive, as flown (truth)",
+    ),
+    Topic(
+        FDIR_COMMAND,
+        "msr_interfaces/msg/FdirCommand",
+        FDIR,
+        (DYNAMICS, GNC),
+        "10 Hz",
+        "the recovery's decision per FDI status: mode, action, branch, available channels, closed valves, reason",
     ),
 )
 
 NODES_WITHOUT_FDI: tuple[str, ...] = (DYNAMICS, NAV, GNC, RECORDER)
 ALL_NODES: tuple[str, ...] = (DYNAMICS, NAV, GNC, FDI, RECORDER)
+"""The open-loop graph: the FDI diagnoses, nothing acts on it."""
+CLOSED_LOOP_NODES: tuple[str, ...] = (DYNAMICS, NAV, GNC, FDI, FDIR, RECORDER)
+"""The graph of a scenario with a recovery policy: the FDIR acts on the FDI's diagnosis."""
+
+
+def graph_nodes(recovery_policy: str, with_fdi: bool = True) -> tuple[str, ...]:
+    """The nodes of a run: :data:`CLOSED_LOOP_NODES` with a recovery policy other than ``none``, else
+    :data:`ALL_NODES` (:data:`NODES_WITHOUT_FDI` when ``with_fdi`` is False, which a recovery cannot do without)."""
+    if recovery_policy != "none":
+        if not with_fdi:
+            raise ValueError(f"recovery.policy={recovery_policy} acts on the FDI: it cannot run without it")
+        return CLOSED_LOOP_NODES
+    return ALL_NODES if with_fdi else NODES_WITHOUT_FDI
+
+
+def closed_loop(nodes: tuple[str, ...] | list[str]) -> bool:
+    """Whether a graph made of ``nodes`` acts on the FDI's diagnosis (the recovery runs)."""
+    return FDIR in nodes
 
 
 def active_topics(nodes: tuple[str, ...] | list[str]) -> list[Topic]:

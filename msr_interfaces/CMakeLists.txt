@@ -12,6 +12,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/NavSolution.msg"
   "msg/FaultTruth.msg"
   "msg/FdiStatus.msg"
+  "msg/FdirCommand.msg"
+  "msg/ValveState.msg"
   DEPENDENCIES std_msgs builtin_interfaces geometry_msgs
 )
 
