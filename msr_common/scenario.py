@@ -361,15 +361,15 @@ class Thrusters(_Strict):
             fed = sorted(i for f in feeds for i in f)
             if fed != list(range(1, self.n_physical + 1)):
                 raise ValueError(
-                    f"valves.feeds={feeds} must feed each of the thrusters 1..{self.n_physical} through exactly one valve"
+                    f"valves.feeds={feeds} must feed each thruster 1..{self.n_physical} through exactly one valve"
                 )
         if self.branch_b is not None:
-            for name in ("positions_body_m", "directions_body"):
-                for i, v in enumerate(getattr(self.branch_b, name) or []):
-                    if name == "positions_body_m" and _norm(v) > 100.0:
-                        raise ValueError(f"branch_b.positions_body_m.{i}={v} is more than 100 m from the centre of mass")
-                    if name == "directions_body" and abs(_norm(v) - 1.0) > 1e-6:
-                        raise ValueError(f"branch_b.directions_body.{i}={v} must be a unit vector (norm {_norm(v):.6g})")
+            for i, v in enumerate(self.branch_b.positions_body_m or []):
+                if _norm(v) > 100.0:
+                    raise ValueError(f"branch_b.positions_body_m.{i}={v} is more than 100 m from the centre of mass")
+            for i, v in enumerate(self.branch_b.directions_body or []):
+                if abs(_norm(v) - 1.0) > 1e-6:
+                    raise ValueError(f"branch_b.directions_body.{i}={v} must be a unit vector (norm {_norm(v):.6g})")
         for i, p in enumerate(self.positions_body_m):
             if _norm(p) > 100.0:
                 raise ValueError(f"positions_body_m.{i}={p} is more than 100 m from the centre of mass")

@@ -18,6 +18,13 @@ small primal active-set method solves the (tiny-regularised) bounded least squar
 problem. ``Z`` is described by its facets (normals orthogonal to 5 of the 8 columns),
 which also gives the exact largest feasible scale of any wrench. No LP solver runs per step.
 
+Channels can be left out (``available``, a recovery's closed valves): their columns of ``A`` are zero,
+so no wrench asks for them. The exact stage is then not used (it needs every column: with one left out,
+the null space of ``A`` holds that channel's unit vector and the candidates' rounding would not keep its
+rate at 0); the bounded least squares keeps a left-out rate at exactly 0, since its column and row of
+``AᵀA`` are zero and its multiplier is ``ρλ ≥ 0``. Seven of the reference eight columns do not positively
+span R^6: ``Z`` then has facets through the origin (offset 0) and some directions cannot be delivered at all.
+
 Both stages are compiled (:func:`allocate_wrench`, :func:`feasible_scale`); the GNC step
 (:mod:`msr_gnc_node.gnc`) calls :func:`allocate_wrench` from its own compiled core with the
 tables :class:`ThrusterAllocator` builds once (:attr:`ThrusterAllocator.kernel_settings`).
@@ -34,6 +41,7 @@ from numpy.typing import NDArray
 
 from msr_common.compiled_math import clip
 from msr_common.jit import njit
+from msr_common.samples import BRANCH_A
 from msr_common.scenario import Thrusters
 from msr_common.thruster_layout import wrench_matrix
 
@@ -266,6 +274,7 @@ class ThrusterAllocator:
         makes the firing fuel-optimal (min Σu); λ = 0 gives the minimum-norm firing.
     torque_arm_m : length dividing torques to compare them with forces in the least-squares
         norm; default the mean distance of the thrusters from the centre of mass.
+    available : (k,) the channels the allocator may fire (default all); the others get open rate 0.
     """
 
     def __init__(
@@ -275,12 +284,20 @@ class ThrusterAllocator:
         directions_body: Sequence[Sequence[float]],
         fuel_weight: float = 1.0,
         torque_arm_m: float | None = None,
+        available: Sequence[bool] | None = None,
     ) -> None:
         if fuel_weight < 0:
             raise ValueError(f"fuel_weight={fuel_weight} must be non-negative")
-        self.matrix = wrench_matrix(thrust_n, positions_body_m, directions_body)
-        """(6, k) body wrench per unit open rate: force N, torque N m."""
-        k = self.matrix.shape[1]
+        matrix = wrench_matrix(thrust_n, positions_body_m, directions_body)
+        k = matrix.shape[1]
+        mask = np.ones(k, dtype=bool) if available is None else np.array(available, dtype=bool)
+        if mask.shape != (k,):
+            raise ValueError(f"available must be ({k},) flags, one per thruster, got {available!r}")
+        mask.setflags(write=False)
+        self.available = mask
+        """(k,) the channels the allocator may fire."""
+        self.matrix = matrix if mask.all() else matrix * mask
+        """(6, k) body wrench per unit open rate: force N, torque N m (zero columns for the channels left out)."""
         self.n_thrusters = k
         self.fuel_weight = float(fuel_weight)
         arm = float(np.mean(np.linalg.norm(np.asarray(positions_body_m, float), axis=1)))
@@ -297,7 +314,7 @@ class ThrusterAllocator:
         self._h = an.T @ an + self._rho * np.eye(k)
         self._facets_n, self._facets_h = self._facets(an) if self._rank == 6 else (np.zeros((0, 6)), np.zeros(0))
         self._null_dim = 0
-        if self._rank == 6:
+        if self._rank == 6 and mask.all():
             self._setup_null_space(an)
         exact = self._null_dim == 2
         # ``an`` keeps the memory order numpy gave it (Fortran): BLAS then runs the same kernel for
@@ -318,16 +335,35 @@ class ThrusterAllocator:
         """The settings of :func:`allocate_wrench` after the wrench, in order."""
 
     @classmethod
-    def of(cls, thrusters: Thrusters, fuel_weight: float = 1.0) -> ThrusterAllocator:
-        """Allocator for a scenario's ``thrusters`` section.
+    def of(
+        cls,
+        thrusters: Thrusters,
+        fuel_weight: float = 1.0,
+        branch: int = BRANCH_A,
+        available: Sequence[bool] | None = None,
+    ) -> ThrusterAllocator:
+        """Allocator for a scenario's ``thrusters`` section: the layout of ``branch`` (:data:`BRANCH_A` or
+        :data:`BRANCH_B`, :meth:`Thrusters.branch_layout`) over its ``available`` (8,) channels (default all).
 
-        One object per layout and fuel weight in a process: it holds no state (its arrays are only read), and
-        every run of a campaign would otherwise build the same tables again (6 ms of SVDs and inverses).
+        One object per layout, fuel weight and channels in a process: it holds no state (its arrays are only
+        read), and every run of a campaign would otherwise build the same tables again (6 ms of SVDs and
+        inverses). Branch B with branch A's layout and every channel is branch A's allocator.
         """
         t = thrusters
-        positions = tuple(tuple(p) for p in t.positions_body_m)
-        directions = tuple(tuple(d) for d in t.directions_body)
-        return _allocator_of(float(t.thrust_n), positions, directions, float(fuel_weight))
+        positions_m, directions = t.branch_layout(branch)
+        mask = None
+        if available is not None:
+            flags = tuple(bool(a) for a in available)
+            if len(flags) != len(positions_m):
+                raise ValueError(f"available must be ({len(positions_m)},) flags, one per channel, got {available!r}")
+            mask = None if all(flags) else flags
+        return _allocator_of(
+            float(t.thrust_n),
+            tuple(tuple(p) for p in positions_m),
+            tuple(tuple(d) for d in directions),
+            float(fuel_weight),
+            mask,
+        )
 
     # ------------------------------------------------------------------ attainable set
     @staticmethod
@@ -355,6 +391,12 @@ class ThrusterAllocator:
     def facet_offsets(self) -> Array:
         """(F,) support values h: a normalised wrench w is deliverable iff normals @ w <= h."""
         return self._facets_h
+
+    @property
+    def bounding_facets(self) -> NDArray[np.bool_]:
+        """(F,) the facets of Z off the origin (offset above the tolerance): those that bound a scaled wrench.
+        All of them when the columns positively span R^6; a facet through the origin bounds no scale."""
+        return self._facets_h > _FEAS_TOL
 
     @property
     def full_rank(self) -> bool:
@@ -465,6 +507,7 @@ def _allocator_of(
     positions_body_m: tuple[tuple[float, ...], ...],
     directions_body: tuple[tuple[float, ...], ...],
     fuel_weight: float,
+    available: tuple[bool, ...] | None,
 ) -> ThrusterAllocator:
-    """The allocator of one layout (:meth:`ThrusterAllocator.of`)."""
-    return ThrusterAllocator(thrust_n, positions_body_m, directions_body, fuel_weight=fuel_weight)
+    """The allocator of one layout over some channels (None: all; :meth:`ThrusterAllocator.of`)."""
+    return ThrusterAllocator(thrust_n, positions_body_m, directions_body, fuel_weight=fuel_weight, available=available)

@@ -21,6 +21,13 @@ priority: if the torque alone is outside it, the torque is scaled down to its bo
 the force set to zero; otherwise the force alone is scaled down (exactly, from the facets
 of ``Z``) until the wrench fits. The direction of each vector is kept.
 
+When the thrusters left do not positively span the wrench space (7 of the reference 8, after a
+recovery closed a valve), ``Z`` has facets through the origin: no scale of a demand across one of
+them fits, and scaling against them would zero the whole wrench. The limit uses only the facets off
+the origin (:attr:`~msr_gnc_node.allocation.ThrusterAllocator.bounding_facets`; all of them with the full
+set), so it scales the demand into the slab the others bound, and the allocator's bounded least squares
+delivers the attainable wrench nearest to it: a finite best effort.
+
 The laws are compiled (:func:`force_lvlh`, :func:`torque_body`, :func:`limit`, :func:`wrench`);
 the GNC step (:mod:`msr_gnc_node.gnc`) calls :func:`wrench` from its own compiled core with the
 settings :class:`Controller` holds (:attr:`Controller.kernel_settings`).
@@ -218,20 +225,26 @@ class Controller:
         self.kp_a = c.attitude_bandwidth_radps**2
         self.kd_a = 2.0 * c.attitude_damping * c.attitude_bandwidth_radps
         self.n = float(n)
-        self.allocator = allocator
         self.margin = float(margin)
         self._w_lvlh = lvlh_rate_lvlh_radps(n)
         self._cw = np.array([2.0 * self.n, -(self.n**2), 3.0 * self.n**2])
-        al = allocator
         self.applied_scale = np.ones(2)
         """(2,) (force scale, torque scale) applied by the last :func:`limit` (written in place)."""
-        normals_t = al.facet_normals.T  # force and torque halves, each (3, F) and contiguous (matvec_transposed)
+        self.use_allocator(allocator)
+
+    def use_allocator(self, allocator: ThrusterAllocator) -> None:
+        """Limit the wrench to the attainable set of ``allocator`` from now on (thruster management switched
+        branch or left channels out): :attr:`allocator`, the limit's settings and :attr:`kernel_settings`."""
+        al = allocator
+        self.allocator = al
+        bounding = al.bounding_facets
+        normals_t = al.facet_normals[bounding].T  # force and torque halves, each (3, F) and contiguous
         self._limit_settings = (
             al.full_rank,
             al.scale,
             np.ascontiguousarray(normals_t[:3]),
             np.ascontiguousarray(normals_t[3:]),
-            self.margin * al.facet_offsets,
+            self.margin * al.facet_offsets[bounding],
             self.applied_scale,
         )
         self.kernel_settings = (

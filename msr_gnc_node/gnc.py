@@ -19,6 +19,12 @@ which runs the stages' own compiled cores in turn on their state arrays. :meth:`
 modulator's random numbers, grows an input history when the kernel asks for room, raises what a refused
 sample stands for and builds the CommandSample; the in-process fast path's compiled flight loop calls
 the same kernel on the same arrays (:attr:`Gnc.kernel_settings`, :attr:`Gnc.clock`).
+
+Recovery (:meth:`Gnc.apply_fdir`, before the step of the NAV sample published at ``t_k``, with the decision
+stamped ``t_{k-1}``): thruster management allocates over the decision's branch and available channels, and
+once the mode is CAM the guidance is the retreat of ``recovery.cam`` from the position estimate to the hold
+point on the approach line, at the retreat speed, then hold. Both swap entries of :attr:`Gnc.kernel_settings`;
+the kernels are the same.
 """
 
 from __future__ import annotations
@@ -30,8 +36,8 @@ from numpy.typing import NDArray
 
 from msr_common import rotations
 from msr_common.jit import njit
-from msr_common.samples import CommandSample, NavSample
-from msr_common.scenario import Scenario
+from msr_common.samples import BRANCH_A, BRANCH_B, MODE_CAM, MODE_NOMINAL, CommandSample, FdirDecision, NavSample
+from msr_common.scenario import Recovery, Scenario, Thrusters
 
 from . import allocation, modulator
 from .allocation import ThrusterAllocator, allocate_wrench
@@ -409,6 +415,8 @@ class Gnc:
     guidance, controller, modulator : the chain's stages (the controller holds the allocator).
     translation, attitude : the estimators, run at the modulator's period.
     input_delay_steps : d, the nominal modulator delay in control periods (see the module notes).
+    thrusters, recovery : the scenario's sections :meth:`apply_fdir` needs to switch branch or leave channels
+        out (the layouts) and to fly a CAM; None for a GNC that never acts on a recovery's decision.
     """
 
     def __init__(
@@ -419,6 +427,8 @@ class Gnc:
         translation: TranslationEstimator,
         attitude: AttitudeEstimator,
         input_delay_steps: int,
+        thrusters: Thrusters | None = None,
+        recovery: Recovery | None = None,
     ) -> None:
         self.ts = modulator.ts
         if not translation.ts == attitude.ts == self.ts:
@@ -432,6 +442,12 @@ class Gnc:
         self.translation = translation
         self.attitude = attitude
         self.input_delay_steps = input_delay_steps
+        self.thrusters = thrusters
+        self.recovery = recovery
+        self._approach_axis = guidance.axis
+        self._mode = MODE_NOMINAL
+        self._branch = BRANCH_A
+        self._available = tuple(bool(a) for a in self.allocator.available)
         self._n = modulator.n_thrusters
         self.estimate_buffer = np.zeros(_ESTIMATE_SIZE)
         """(19,) the estimate behind the last command, as :func:`gnc_period` writes it (in place)."""
@@ -439,8 +455,15 @@ class Gnc:
         self._estimate_record: GncEstimate | None = None
         self.clock = np.full(CLOCK_SIZE, EMPTY_PERIOD, dtype=np.int64)
         """(:data:`CLOCK_SIZE`,) the periods :func:`gnc_period` reads and writes (in place)."""
-        g, c, d = guidance, controller, modulator.delay
-        self.kernel_settings = (
+        self.kernel_settings = self._kernel_settings()
+        """The arguments of :func:`gnc_period` after the input histories: the state arrays among them are only
+        ever written in place; :meth:`apply_fdir` rebuilds the tuple when the allocation or guidance changes."""
+
+    def _kernel_settings(self) -> tuple:
+        """The arguments of :func:`gnc_period` after the input histories, from the stages as they are now."""
+        g, c, d = self.guidance, self.controller, self.modulator.delay
+        translation, attitude, modulator = self.translation, self.attitude, self.modulator
+        return (
             1e-6 * self.ts + 1e-9,
             translation.phi,
             translation.gamma,
@@ -469,10 +492,8 @@ class Gnc:
             d.sq,
             d.nominal_s,
             d.bound_s,
-            int(input_delay_steps),
+            int(self.input_delay_steps),
         )
-        """The arguments of :func:`gnc_period` after the input histories, fixed for the run: the state arrays
-        among them are only ever written in place."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, seed: int | None = None) -> Gnc:
@@ -498,7 +519,72 @@ class Gnc:
             TranslationEstimator(n, ts, s.nav.lidar_noise_m, bw_t),
             AttitudeEstimator(ts, angle_sigma, bw_a),
             max(0, round(s.thrusters.delay.nominal_s / ts)),
+            s.thrusters,
+            s.recovery,
         )
+
+    @property
+    def mode(self) -> int:
+        """The recovery's mode thruster management and guidance fly (:data:`msr_common.samples.MODE_NOMINAL`, ...)."""
+        return self._mode
+
+    @property
+    def branch(self) -> int:
+        """The thruster branch allocated to (:data:`msr_common.samples.BRANCH_A` or ``BRANCH_B``)."""
+        return self._branch
+
+    @property
+    def channel_available(self) -> NDArray[np.bool_]:
+        """(8,) the channels the allocator may fire (read-only)."""
+        return self.allocator.available
+
+    def apply_fdir(self, decision: FdirDecision) -> None:
+        """Act on the recovery's decision stamped ``t_{k-1}`` before stepping the NAV sample published at
+        ``t_k = decision.t_s + Ts``.
+
+        A new branch or set of available channels: the allocator of that branch's layout over those channels
+        (:meth:`ThrusterAllocator.of`), the controller's limit (:meth:`Controller.use_allocator`) and the matrix
+        of the estimators' delivered input. The first decision in :data:`~msr_common.samples.MODE_CAM`: the
+        guidance becomes the retreat of ``recovery.cam`` (:meth:`_cam_guidance`) from ``t_k``. A decision equal
+        to the current state changes nothing.
+
+        Raises
+        ------
+        ValueError : for a branch other than A or B, a channel mask not of 8 flags, or a change this GNC
+            was built without the sections for (``thrusters``, ``recovery``).
+        """
+        branch = int(decision.branch)
+        available = tuple(bool(a) for a in decision.channel_available)
+        changed = False
+        if branch != self._branch or available != self._available:
+            if branch not in (BRANCH_A, BRANCH_B):
+                raise ValueError(f"decision.branch={branch} must be {BRANCH_A} (A) or {BRANCH_B} (B)")
+            if self.thrusters is None:
+                raise ValueError("this GNC was built without the scenario's thrusters: it cannot change branch")
+            self.allocator = ThrusterAllocator.of(self.thrusters, self.allocator.fuel_weight, branch, available)
+            self.controller.use_allocator(self.allocator)
+            self._branch, self._available = branch, available
+            changed = True
+        if decision.mode == MODE_CAM and self._mode != MODE_CAM:
+            self.guidance = self._cam_guidance(float(decision.t_s) + self.ts)
+            changed = True
+        self._mode = max(self._mode, int(decision.mode))
+        if changed:
+            self.kernel_settings = self._kernel_settings()
+
+    def _cam_guidance(self, t_s: float) -> ApproachGuidance:
+        """The CAM retreat from ``t_s``: the straight line from the translation estimator's position (the
+        reference's at ``t_s`` before the estimator starts) to the hold point ``cam.hold_range_m`` back along
+        the approach axis from the target (the LVLH origin), at ``cam.retreat_speed_mps``, then hold."""
+        if self.recovery is None:
+            raise ValueError("this GNC was built without the scenario's recovery section: it cannot fly a CAM")
+        cam = self.recovery.cam
+        if self.translation.initialized:
+            start = self.translation.state[:3].copy()
+        else:
+            start = self.guidance.reference(t_s)[0]
+        hold = -cam.hold_range_m * self._approach_axis
+        return ApproachGuidance(start, hold, cam.retreat_speed_mps, cam.retreat_speed_mps, start_time_s=t_s)
 
     @property
     def estimate(self) -> GncEstimate | None:

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msr_common.dispersions import drawn_dispersions
+from msr_common.mission_geometry import capture_errors, corridor_excess
 from msr_common.scenario import N_THRUSTERS, Mission, Scenario, flown_mass_kg
 from msr_dynamics_node.thrusters import ThrusterGeometry
 from msr_gnc_node.guidance import ApproachGuidance
@@ -35,14 +36,6 @@ Array = NDArray[np.float64]
 
 G0_MPS2 = 9.80665
 """Standard gravity, m/s² (the definition of the specific impulse in seconds)."""
-
-
-def _capture_errors(position_lvlh_m: Array, capture_lvlh_m: Array, axis: Array) -> tuple[Array, Array]:
-    """Lateral (K+1,) and signed axial (K+1,) offsets from the capture point, m (axial > 0: beyond it)."""
-    offset = position_lvlh_m - capture_lvlh_m
-    axial = offset @ axis
-    lateral = np.linalg.norm(offset - np.outer(axial, axis), axis=1)
-    return lateral, axial
 
 
 def capture_outcome(
@@ -83,7 +76,7 @@ def capture_outcome(
         ``lateral_error_m`` and ``axial_error_m`` (signed, > 0 beyond the capture point), m;
         ``velocity_error_mps``, the relative speed, m/s; ``attitude_error_deg``; ``planned_time_s``.
     """
-    lateral, axial = _capture_errors(position_lvlh_m, capture_lvlh_m, approach_axis)
+    lateral, axial = capture_errors(position_lvlh_m, capture_lvlh_m, approach_axis)
     speed = np.linalg.norm(velocity_lvlh_mps, axis=1)
     inside = (
         (lateral <= mission.capture_lateral_tolerance_m)
@@ -104,32 +97,6 @@ def capture_outcome(
         "attitude_error_deg": float(attitude_error_deg[k]),
         "planned_time_s": float(planned_time_s),
     }
-
-
-def corridor_excess(position_lvlh_m: Array, corridor_axis: Array, half_angle_deg: float) -> tuple[Array, Array]:
-    """How far each sample is outside the corridor cone whose apex is the target (the LVLH origin).
-
-    Parameters
-    ----------
-    position_lvlh_m : (K+1, 3) ndarray
-        Chaser relative to the target, LVLH, m.
-    corridor_axis : (3,) ndarray
-        Unit axis of the cone, from the apex into the corridor, LVLH.
-    half_angle_deg : float
-        Half-angle of the cone, deg.
-
-    Returns
-    -------
-    (K+1,) ndarray, (K+1,) ndarray
-        The angle beyond the half-angle, deg, and the distance to the cone's surface, m (r sin of that
-        angle, or r once the apex is the nearest point of the cone); both 0 inside the cone.
-    """
-    r = np.linalg.norm(position_lvlh_m, axis=1)
-    axial = position_lvlh_m @ corridor_axis
-    lateral = np.linalg.norm(position_lvlh_m - np.outer(axial, corridor_axis), axis=1)
-    excess_deg = np.maximum(np.degrees(np.arctan2(lateral, axial)) - half_angle_deg, 0.0)
-    excess_m = np.where(excess_deg < 90.0, r * np.sin(np.radians(np.minimum(excess_deg, 90.0))), r)
-    return excess_deg, excess_m
 
 
 def safety_outcome(
@@ -171,7 +138,8 @@ def safety_outcome(
     -------
     dict
         ``corridor_left`` (bool) and ``corridor_left_s`` (first instant outside, None if never);
-        ``corridor_excess_max_deg`` and ``corridor_excess_max_m`` (:func:`corridor_excess`, largest);
+        ``corridor_excess_max_deg`` and ``corridor_excess_max_m`` (the largest
+        :func:`~msr_common.mission_geometry.corridor_excess`);
         ``closest_approach_m`` (smallest distance to the target) and ``keep_out_violated`` (it is below
         ``mission.keep_out_radius_m``); ``cam_triggered``, always false (no collision avoidance manoeuvre
         exists yet); ``delta_v_mps``, the sum over periods and thrusters of the impulse magnitudes over the

@@ -83,7 +83,8 @@ class GraphRun:
 
     scenario: Scenario
     run_dir: Path
-    nodes: tuple[str, ...] = topics.ALL_NODES
+    nodes: tuple[str, ...] | None = None
+    """The graph's nodes; None: the scenario's (:func:`msr_common.topics.graph_nodes` of its recovery policy)."""
     speed: float = 0.0
     """0 for as fast as possible, else the sim-to-wall ratio to pace to."""
     compression: str = "none"
@@ -101,6 +102,10 @@ class GraphRun:
     domain_id: int = -1
     """The leased ROS_DOMAIN_ID, once started."""
     _shm_observed_at: float = -1.0
+
+    def __post_init__(self) -> None:
+        if self.nodes is None:
+            self.nodes = topics.graph_nodes(self.scenario.recovery.policy)
 
     @property
     def folder(self) -> RunFolder:

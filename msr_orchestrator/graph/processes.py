@@ -18,6 +18,7 @@ MODULES = {
     topics.NAV: "msr_gnc_node.nav_node",
     topics.GNC: "msr_gnc_node.gnc_node",
     topics.FDI: "msr_fdi_node.node",
+    topics.FDIR: "msr_fdi_node.fdir_node",
     topics.RECORDER: "msr_orchestrator.graph.recorder",
     topics.PLAYER: "msr_orchestrator.graph.player",
 }

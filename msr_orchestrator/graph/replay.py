@@ -7,6 +7,12 @@ overrides (dotted names, e.g. ``fdi.threshold_m=0.02``, or ``fdi.scheme=glr`` fo
 and a new bag with every recorded topic and the new FDI status is written to ``--out`` (default
 ``<run>-rerun-<time>``).
 
+A bag flown closed loop (``recovery.policy`` other than ``none``: it holds ``/msr/fdir/command``) is a
+flight the recorded FDI steered: the recovery acted on its diagnosis. ``--rerun-fdi`` on it says so,
+in its output and in ``result.json`` (``closed_loop_warning``): the new FDI's statuses are those it gives
+on that flight, not on the flight it would itself have made; to see that, fly the scenario again with
+``msr-run`` and the same ``--set`` overrides.
+
 A damaged bag (cut short, a chunk that fails its CRC) is replayed as far as it can be read, with a
 warning naming the file and how many messages were recovered; one of which nothing can be read is
 refused.
@@ -35,6 +41,13 @@ from msr_orchestrator.graph.run import check_fdi_scheme
 from msr_orchestrator.graph.run_folder import RunFolder, RunFolderError, timestamped
 from msr_orchestrator.graph.summary import run_result
 
+CLOSED_LOOP_WARNING = (
+    "this bag was flown closed loop (recovery.policy={policy}): the recovery acted on the recorded FDI's "
+    "diagnosis, so a new FDI would have changed the flight itself. Its statuses here are those it gives on the "
+    "recorded flight; to fly it, run: msr-run {scenario} --set recovery.policy={policy} {overrides}"
+)
+"""What ``--rerun-fdi`` says of a closed-loop bag."""
+
 
 def _human(res: dict[str, Any]) -> str:
     f = res.get("fdi", {})
@@ -44,11 +57,14 @@ def _human(res: dict[str, Any]) -> str:
         if f.get("isolation_time_s") is None
         else (f"thruster {f['isolated_thruster']} isolated {f['isolation_time_s']:.1f} s")
     )
-    return (
+    text = (
         f"msr-replay: FDI rerun on {res['source_bag']} -> {res['bag']}\n"
         f"fdi: {det} and {iso} after the onset; J_T {f.get('threshold'):.4g} m; "
         f"false alarm: {'yes' if f.get('false_alarm') else 'no'}"
     )
+    if res.get("closed_loop_warning"):
+        text += f"\nmsr-replay: warning: {res['closed_loop_warning']}"
+    return text
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -97,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"msr-replay: {err}", file=sys.stderr)
         return 2
     speed = (0.0 if args.rerun_fdi else 1.0) if args.speed is None else args.speed
+    closed_loop_warning = None
     if args.rerun_fdi:
         missing = [t for t in (topics.NAV_SOLUTION, topics.THRUSTER_COMMAND) if t not in counts]
         if missing:
@@ -104,6 +121,13 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         nodes: tuple[str, ...] = (topics.PLAYER, topics.FDI, topics.RECORDER)
         record = sorted({*counts, topics.FDI_STATUS})
+        if topics.FDIR_COMMAND in counts:
+            closed_loop_warning = CLOSED_LOOP_WARNING.format(
+                policy=scenario.recovery.policy,
+                scenario=scenario_file,
+                overrides=" ".join(f"--set {o}" for o in args.params),
+            ).rstrip()
+            print(f"msr-replay: warning: {closed_loop_warning}", file=sys.stderr)
     else:
         nodes, record = (topics.PLAYER,), []
     out = args.out or bag.parent.with_name(timestamped(f"{bag.parent.name}-{'rerun' if args.rerun_fdi else 'replay'}"))
@@ -141,6 +165,7 @@ def main(argv: list[str] | None = None) -> int:
         "bag": str(folder.bag_dir),
         "source_bag": str(bag),
         "params": args.params,
+        "closed_loop_warning": closed_loop_warning,
         **run_result(scenario, folder.bag_dir),
     }
     folder.finish(res, args.json, _human)

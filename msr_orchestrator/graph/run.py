@@ -192,6 +192,7 @@ def main(argv: list[str] | None = None) -> int:
         scenario = with_drawn(load_scenario(args.scenario, overrides=args.overrides, seed=args.seed))
         if not args.without_fdi:
             check_fdi_scheme(scenario.fdi.scheme)
+        nodes = topics.graph_nodes(scenario.recovery.policy, with_fdi=not args.without_fdi)
     except (ScenarioError, ValueError) as err:
         print(f"msr-run: invalid scenario: {err}", file=sys.stderr)
         return 2
@@ -202,7 +203,6 @@ def main(argv: list[str] | None = None) -> int:
     except RunFolderError as err:
         print(f"msr-run: {err}", file=sys.stderr)
         return 2
-    nodes = topics.NODES_WITHOUT_FDI if args.without_fdi else topics.ALL_NODES
     graph = GraphRun(
         scenario,
         folder.path,

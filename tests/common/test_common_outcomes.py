@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 from msr_common.dispersions import drawn_dispersions
+from msr_common.mission_geometry import corridor_excess
 from msr_common.scenario import Mission, ScenarioError, load_scenario
-from msr_orchestrator.outcomes import G0_MPS2, capture_outcome, corridor_excess, outcomes, safety_outcome
+from msr_orchestrator.outcomes import G0_MPS2, capture_outcome, outcomes, safety_outcome
 from msr_orchestrator.studies.fast_path import fly
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
