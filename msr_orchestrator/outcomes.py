@@ -21,6 +21,7 @@ Nothing acts on these measures yet: there is no collision avoidance manoeuvre (C
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -28,6 +29,17 @@ from numpy.typing import NDArray
 
 from msr_common.dispersions import drawn_dispersions
 from msr_common.mission_geometry import capture_errors, corridor_excess
+from msr_common.samples import (
+    ACTION_CAM,
+    ACTION_CLOSE_VALVE,
+    ACTION_NONE,
+    ACTION_SWITCH_BRANCH,
+    BRANCH_B,
+    MODE_CAM,
+    MODE_NOMINAL,
+    MODE_RECONFIGURED,
+    FdirDecision,
+)
 from msr_common.scenario import N_THRUSTERS, Mission, Scenario, flown_mass_kg
 from msr_dynamics_node.thrusters import ThrusterGeometry
 from msr_gnc_node.guidance import ApproachGuidance
@@ -240,3 +252,61 @@ def outcomes(
         scenario.thrusters.specific_impulse_s,
     )
     return capture, safety
+
+
+ACTION_NAMES = {ACTION_SWITCH_BRANCH: "switch_branch", ACTION_CLOSE_VALVE: "close_valve", ACTION_CAM: "cam"}
+"""How ``result.json`` names the recovery's actions (``msr_interfaces/FdirCommand``'s ACTION_*)."""
+MODE_NAMES = {MODE_NOMINAL: "nominal", MODE_RECONFIGURED: "reconfigured", MODE_CAM: "cam"}
+HOLD_REACHED_M = 0.5
+"""A CAM is completed once the chaser is this close to its hold point, m (chosen: the retreat settles to
+about 1 cm of it; 0.5 m is well outside the 0.1 m capture box and well inside the 10 m hold range)."""
+
+
+def recovery_outcome(
+    scenario: Scenario, decisions: Sequence[FdirDecision], t_s: Array, position_lvlh_m: Array
+) -> dict[str, Any] | None:
+    """The recovery of a flight (``result.json``'s ``recovery``): what it did, and whether its CAM completed.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its ``recovery`` section and guidance (the hold point is ``cam.hold_range_m`` back along the approach
+        axis from the target).
+    decisions : sequence of FdirDecision
+        The recovery's decisions, one per FDI status, in order (the ``/msr/fdir/command`` messages).
+    t_s, position_lvlh_m : (K+1,), (K+1, 3) ndarray
+        The truth: times, s, and chaser positions relative to the target, LVLH, m.
+
+    Returns
+    -------
+    dict or None
+        None without a recovery (``policy: none``). Else ``policy``; ``actions``, each ``t_s`` (the decision's
+        stamp; it acts from the next period), ``action`` (:data:`ACTION_NAMES`), ``isolated_thruster`` and
+        ``reason``; the final ``mode`` (:data:`MODE_NAMES`), ``branch`` (``"A"`` or ``"B"``) and
+        ``valves_closed`` (valve numbers 1..); ``cam_time_s`` (None without a CAM) and ``cam_completed``
+        (the truth within :data:`HOLD_REACHED_M` of the hold point after the CAM; False without one).
+    """
+    if scenario.recovery.policy == "none":
+        return None
+    actions = [
+        {"t_s": d.t_s, "action": ACTION_NAMES[d.action], "isolated_thruster": d.isolated_thruster, "reason": d.reason}
+        for d in decisions
+        if d.action != ACTION_NONE
+    ]
+    last = decisions[-1] if decisions else None
+    cam_time = next((d.t_s for d in decisions if d.action == ACTION_CAM), None)
+    completed = False
+    if cam_time is not None:
+        guidance = ApproachGuidance.of(scenario.guidance, np.array(scenario.chaser.initial.position_lvlh_m))
+        hold = -scenario.recovery.cam.hold_range_m * guidance.axis
+        after = t_s > cam_time
+        completed = bool(np.any(np.linalg.norm(position_lvlh_m[after] - hold, axis=1) <= HOLD_REACHED_M))
+    return {
+        "policy": scenario.recovery.policy,
+        "actions": actions,
+        "mode": MODE_NAMES[MODE_NOMINAL if last is None else last.mode],
+        "branch": "B" if last is not None and last.branch == BRANCH_B else "A",
+        "valves_closed": [] if last is None else [int(v) + 1 for v in np.flatnonzero(last.valve_closed)],
+        "cam_time_s": cam_time,
+        "cam_completed": completed,
+    }
