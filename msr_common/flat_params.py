@@ -158,7 +158,7 @@ def flatten(mapping: dict[str, Any], prefix: str = "") -> dict[str, Any]:
         elif name in MATRIX_FIELDS:
             out[name] = [float(c) for row in value for c in row]
         elif isinstance(value, list):
-            out[name] = [float(c) for c in value]
+            out[name] = [c if isinstance(c, int) and not isinstance(c, bool) else float(c) for c in value]
         else:
             out[name] = value
     return out

@@ -293,10 +293,16 @@ class Valves(_Strict):
     """The latch valves between the propellant tanks and the thrusters. A closed valve stops every thruster
     it feeds, whatever that thruster's fault: a stuck-open valve seat downstream of it gets no propellant."""
 
-    feeds: Annotated[list[Annotated[list[Annotated[int, Field(ge=1, le=2 * N_THRUSTERS)]], Field(min_length=1)]],
-                     Field(min_length=1, max_length=2 * N_THRUSTERS)] | None = None  # fmt: skip
-    """The thrusters each valve feeds, by number (1..8 branch A, 9..16 branch B); each thruster through
-    exactly one valve. Null: one valve per thruster (the finest isolation a recovery can make)."""
+    valve_of_thruster: (
+        Annotated[
+            list[Annotated[int, Field(ge=1, le=2 * N_THRUSTERS)]],
+            Field(min_length=N_THRUSTERS, max_length=2 * N_THRUSTERS),
+        ]
+        | None
+    ) = None
+    """The valve each thruster is fed through, thruster 1 first (thrusters 1..8 are branch A, 9..16 branch B),
+    the valves numbered 1.. with none skipped: one entry per thruster on board. Null: one valve per thruster,
+    valve i feeding thruster i (the finest isolation a recovery can make)."""
     closing_time_s: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)] = 0.05
     """From the close command to no flow, s. Reference 50 ms, chosen: latching isolation valves of this class
     switch in 10-50 ms (the slow end taken); the recovery commands at a control instant, so the thrust stops
@@ -338,9 +344,10 @@ class Thrusters(_Strict):
 
     def valve_feeds(self) -> list[list[int]]:
         """The thrusters (numbers 1..n_physical) each valve feeds: ``valves.feeds``, or one valve per thruster."""
-        if self.valves.feeds is not None:
-            return [list(f) for f in self.valves.feeds]
-        return [[i] for i in range(1, self.n_physical + 1)]
+        valve_of = self.valves.valve_of_thruster
+        if valve_of is None:
+            return [[i] for i in range(1, self.n_physical + 1)]
+        return [[t for t, v in enumerate(valve_of, 1) if v == valve] for valve in range(1, max(valve_of) + 1)]
 
     def branch_layout(self, branch: int) -> tuple[list[list[float]], list[list[float]]]:
         """Positions (8, 3) m and unit directions (8, 3) of branch ``branch`` (0: A, 1: B), body frame."""
@@ -356,13 +363,15 @@ class Thrusters(_Strict):
 
     @model_validator(mode="after")
     def _geometry(self) -> Thrusters:
-        feeds = self.valves.feeds
-        if feeds is not None:
-            fed = sorted(i for f in feeds for i in f)
-            if fed != list(range(1, self.n_physical + 1)):
+        valve_of = self.valves.valve_of_thruster
+        if valve_of is not None:
+            if len(valve_of) != self.n_physical:
                 raise ValueError(
-                    f"valves.feeds={feeds} must feed each thruster 1..{self.n_physical} through exactly one valve"
+                    f"valves.valve_of_thruster={valve_of} must name one valve for each of the {self.n_physical} "
+                    "thrusters on board"
                 )
+            if sorted(set(valve_of)) != list(range(1, max(valve_of) + 1)):
+                raise ValueError(f"valves.valve_of_thruster={valve_of} must number the valves 1.. with none skipped")
         if self.branch_b is not None:
             for i, v in enumerate(self.branch_b.positions_body_m or []):
                 if _norm(v) > 100.0:

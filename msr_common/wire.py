@@ -20,7 +20,7 @@ from typing import Any, Protocol, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from msr_common.samples import Array, CommandSample, FaultSample, FdiSample, FdiTrace, NavSample, Truth
+from msr_common.samples import Array, CommandSample, FaultSample, FdirDecision, FdiSample, FdiTrace, NavSample, Truth
 from msr_common.scenario import Fault, FaultType
 
 NS = 1_000_000_000
@@ -306,6 +306,46 @@ def fdi_trace(msgs: Sequence[Any]) -> FdiTrace:
     return FdiTrace.from_samples(
         [fdi_sample(m) for m in msgs], [stamp_s(m.header.stamp) for m in msgs], with_record_fields=False
     )
+
+
+# ------------------------------------------------------------------------ FdirCommand, ValveState
+
+
+def fill_fdir_command(m: Any, decision: FdirDecision) -> Any:
+    """Fill an ``msr_interfaces/FdirCommand`` with ``decision``, stamped its ``t_s`` (the FDI status's); returns it."""
+    fill_stamp(m.header.stamp, to_ns(decision.t_s))
+    m.mode = int(decision.mode)
+    m.action = int(decision.action)
+    m.branch = int(decision.branch)
+    # Python bools: rclpy's bool arrays refuse numpy's
+    m.channel_available = [bool(f) for f in decision.channel_available]
+    m.valve_closed = [bool(f) for f in decision.valve_closed]
+    m.isolated_thruster = int(decision.isolated_thruster)
+    m.reason = str(decision.reason)
+    return m
+
+
+def fdir_decision(m: Any) -> FdirDecision:
+    """The recovery's decision an ``msr_interfaces/FdirCommand`` carries, at its stamp (s)."""
+    return FdirDecision(
+        t_s=stamp_s(m.header.stamp),
+        mode=int(m.mode),
+        action=int(m.action),
+        branch=int(m.branch),
+        channel_available=np.array(m.channel_available, dtype=np.bool_),
+        valve_closed=np.array(m.valve_closed, dtype=np.bool_),
+        isolated_thruster=int(m.isolated_thruster),
+        reason=str(m.reason),
+    )
+
+
+def fill_valve_state(m: Any, valve_open: Sequence[bool] | np.ndarray, branch: int, t_ns: int) -> Any:
+    """Fill an ``msr_interfaces/ValveState`` stamped ``t_ns``: each latch valve open or not at that instant and the
+    branch (0: A, 1: B) the thruster channels drive over the period it starts; returns it."""
+    fill_stamp(m.header.stamp, t_ns)
+    m.open = [bool(f) for f in valve_open]
+    m.branch = int(branch)
+    return m
 
 
 # ------------------------------------------------------------------------------------ FaultTruth

@@ -45,8 +45,9 @@ from msr_dynamics_node.thrusters import (
 Array = NDArray[np.float64]
 
 PULSE_START, PULSE_ON, PULSE_RISE, PULSE_HALF_INV_RISE = range(4)
-"""Planes of a pulse table (4, K, 8) (:func:`pulse_table`): start time s, on-time T, rise time r (s) and
-``1/(2r)`` (1/s; 0.5 where r = 0, any finite value does) of thruster i's pulse of command k."""
+"""Planes of a pulse table (4, K, n) (:func:`pulse_table`): start time s, on-time T, rise time r (s) and
+``1/(2r)`` (1/s; 0.5 where r = 0, any finite value does) of thruster i's pulse of command k. The world's
+table has a column per physical thruster (n = 8 or 16, :func:`book_command`)."""
 
 
 @njit
@@ -79,7 +80,7 @@ def validity_error(on_s: Array, rise_s: Array, delay_s: float) -> int:
 
 @njit
 def pulse_table(start_s: Array, on_s: Array, rise_s: Array) -> Array:
-    """Pulse table (4, K, 8) (planes :data:`PULSE_START` ... :data:`PULSE_HALF_INV_RISE`) of (K, 8) arrays, s."""
+    """Pulse table (4, K, n) (planes :data:`PULSE_START` ... :data:`PULSE_HALF_INV_RISE`) of (K, n) arrays, s."""
     table = np.empty((4, start_s.shape[0], start_s.shape[1]))
     table[PULSE_START] = start_s
     table[PULSE_ON] = on_s
@@ -91,13 +92,17 @@ def pulse_table(start_s: Array, on_s: Array, rise_s: Array) -> Array:
 
 
 @njit
-def book_command(table: Array, end_s: Array, n: int, t_k: float, delay_s: float, on_s: Array, rise_s: Array) -> int:
+def book_command(
+    table: Array, end_s: Array, n: int, t_k: float, delay_s: float, on_s: Array, rise_s: Array, column0: int
+) -> int:
     """Add one command's pulses to the first ``n`` of a pulse table in flight; returns the new count.
 
     Rows whose pulses are all over by ``t_k`` (``end_s[k] <= t_k``, s) are dropped first, keeping
-    the order of the others. The command (stamped ``t_k``; its delay, on-times and rise times, s) is
-    appended when it fires at all, and ends after ``t_k``. The table (4, cap, 8) and ``end_s`` (cap,)
-    must have room for ``n + 1`` rows.
+    the order of the others. The command (stamped ``t_k``; its delay, on-times and rise times (8,), s) is
+    appended when it fires at all, and ends after ``t_k``: its 8 channels drive the thrusters of columns
+    ``column0 .. column0 + 7`` (the branch they are routed to); the other columns of the row get no pulse
+    (on-time and rise time 0). The table (4, cap, n_physical) and ``end_s`` (cap,) must have room for
+    ``n + 1`` rows.
     """
     kept = 0
     for k in range(n):
@@ -113,11 +118,14 @@ def book_command(table: Array, end_s: Array, n: int, t_k: float, delay_s: float,
         end = max(end, start + on_s[i] + rise_s[i])
         fires = fires or on_s[i] > 0.0
     if end > t_k and fires:
+        table[PULSE_START, kept] = start
+        table[PULSE_ON, kept] = 0.0
+        table[PULSE_RISE, kept] = 0.0
+        table[PULSE_HALF_INV_RISE, kept] = _half_inverse(0.0)
         for i in range(on_s.size):
-            table[PULSE_START, kept, i] = start
-            table[PULSE_ON, kept, i] = on_s[i]
-            table[PULSE_RISE, kept, i] = rise_s[i]
-            table[PULSE_HALF_INV_RISE, kept, i] = _half_inverse(rise_s[i])
+            table[PULSE_ON, kept, column0 + i] = on_s[i]
+            table[PULSE_RISE, kept, column0 + i] = rise_s[i]
+            table[PULSE_HALF_INV_RISE, kept, column0 + i] = _half_inverse(rise_s[i])
         end_s[kept] = end
         kept += 1
     return kept
@@ -125,7 +133,7 @@ def book_command(table: Array, end_s: Array, n: int, t_k: float, delay_s: float,
 
 @njit
 def open_times(t_s: Array, table: Array, n: int) -> Array:
-    """Cumulative open time ``∫_{-∞}^{t} p`` (B, 8), s, at times ``t_s`` (B,), of the first ``n`` rows of ``table``."""
+    """Cumulative open time ``∫_{-∞}^{t} p`` (B, n), s, at times ``t_s`` (B,), of the first ``n`` rows of ``table``."""
     out = np.empty((t_s.size, table.shape[2]))
     for b in range(t_s.size):
         t = t_s[b]
@@ -157,8 +165,23 @@ def _open_time_of(t: float, table: Array, n: int, i: int) -> float:
 
 
 @njit
+def _with_fault(value: float, t0: float, t1: float, table: Array, n: int, fault: Array) -> float:
+    """``value``, the faulty thruster's nominal open time over ``[t0, t1)`` (s), with its share inside the
+    window of ``fault`` replaced by eq. (30) (:func:`thrusters.delivered_open_time`), split exactly at onset
+    and end; ``value`` itself when the window misses the interval."""
+    i = int(fault[FAULT_INDEX])
+    lo = min(max(fault[FAULT_ONSET], t0), t1)  # the part [lo, hi) of the interval inside the window
+    hi = min(max(fault[FAULT_END], t0), t1)
+    overlap = hi - lo
+    if overlap > 0.0:
+        inside = _open_time_of(hi, table, n, i) - _open_time_of(lo, table, n, i)
+        return value + (delivered_open_time(fault[FAULT_BIAS], fault[FAULT_GAIN], inside, overlap) - inside)
+    return value
+
+
+@njit
 def pulse_integrals(boundaries_s: Array, table: Array, n: int, fault: Array) -> Array:
-    """Delivered open time (S, 8), s, over each interval ``[b_j, b_{j+1})`` of ``boundaries_s`` (S+1,), increasing.
+    """Delivered open time (S, n), s, over each interval ``[b_j, b_{j+1})`` of ``boundaries_s`` (S+1,), increasing.
 
     The pulses are the first ``n`` rows of ``table`` (:func:`pulse_table`). Inside the window of
     ``fault`` (:meth:`ThrusterFault.parameters`, :data:`thrusters.NO_FAULT` for none) the faulty
@@ -176,13 +199,32 @@ def pulse_integrals(boundaries_s: Array, table: Array, n: int, fault: Array) -> 
     if i < 0:
         return integ
     for j in range(S):
-        lo = min(max(fault[FAULT_ONSET], b[j]), b[j + 1])  # the part [lo, hi) of the interval inside the window
-        hi = min(max(fault[FAULT_END], b[j]), b[j + 1])
-        overlap = hi - lo
-        if overlap > 0.0:
-            inside = _open_time_of(hi, table, n, i) - _open_time_of(lo, table, n, i)
-            integ[j, i] += delivered_open_time(fault[FAULT_BIAS], fault[FAULT_GAIN], inside, overlap) - inside
+        integ[j, i] = _with_fault(integ[j, i], b[j], b[j + 1], table, n, fault)
     return integ
+
+
+@njit
+def cut_at_valves(integ: Array, boundaries_s: Array, table: Array, n: int, fault: Array, cut_s: Array) -> None:
+    """Stop each thruster at its valve's cut time: rewrites ``integ`` (S, n_physical) of :func:`pulse_integrals`.
+
+    Thruster i gets no propellant from ``cut_s[i]`` (s; ``inf`` while its valve is open), whatever its
+    fault: over the intervals ``[b_j, b_{j+1})`` of ``boundaries_s`` (S+1,) after the cut it delivers
+    nothing, and over the interval the cut falls in only its open time over ``[b_j, cut)``, with the
+    fault of eq. (30) applied to that part (:func:`pulse_integrals` on the truncated interval).
+    """
+    b = boundaries_s
+    S = b.size - 1
+    faulty = int(fault[FAULT_INDEX])
+    for i in range(integ.shape[1]):
+        cut = cut_s[i]
+        if cut >= b[S]:
+            continue
+        for j in range(S):
+            if cut <= b[j]:
+                integ[j, i] = 0.0
+            elif cut < b[j + 1]:
+                nominal = _open_time_of(cut, table, n, i) - _open_time_of(b[j], table, n, i)
+                integ[j, i] = nominal if i != faulty else _with_fault(nominal, b[j], cut, table, n, fault)
 
 
 def command_arrays(command: CommandSample) -> tuple[Array, Array, float]:

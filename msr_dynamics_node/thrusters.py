@@ -1,7 +1,8 @@
 """Thruster geometry, force/torque matrix, positive-spanning check and the fault model of eq. (30).
 
-Thrusters are numbered 1..8 in the scenario and in :class:`ThrusterFault.thruster`; arrays
-are indexed 0..7. An "open fraction" is the fraction of full thrust a thruster delivers.
+Thrusters are numbered 1..8 (branch A) and 9..16 (branch B, when the chaser carries it) in the scenario;
+arrays are indexed 0..15, branch A first. A fault (:class:`ThrusterFault.thruster`) is on one of branch A's
+1..8. An "open fraction" is the fraction of full thrust a thruster delivers.
 
 The compiled cores take a fault as the plain parameter array of :meth:`ThrusterFault.parameters`
 (:data:`NO_FAULT` for none) and apply eq. (30) with :func:`delivered_open_time`.
@@ -26,6 +27,9 @@ FAULT_INDEX, FAULT_BIAS, FAULT_GAIN, FAULT_ONSET, FAULT_END = range(5)
 """Entries of the fault parameter array (5,) of :meth:`ThrusterFault.parameters`: the faulty thruster's
 array index 0..7 (-1: no fault), the bias and gain of eq. (30) (:attr:`ThrusterFault.bias`,
 :attr:`ThrusterFault.gain`) and the window ``[onset, end)``, sim s."""
+
+_LAYOUT_SHAPES = ((N_THRUSTERS, 3), (2 * N_THRUSTERS, 3))
+"""Shapes of a layout: branch A alone, or branch A then branch B."""
 
 NO_FAULT = np.array([-1.0, 0.0, 1.0, math.inf, -math.inf])
 """Fault parameter array of a fault-free thruster set (an empty window that never acts)."""
@@ -58,13 +62,13 @@ class ThrusterGeometry:
 
     Attributes
     ----------
-    positions_body_m : ndarray, shape (8, 3)
-        Thruster positions, m.
-    directions_body : ndarray, shape (8, 3)
+    positions_body_m : ndarray, shape (n, 3)
+        Thruster positions, m: n = 8 (branch A) or 16 (branch A's 8, then branch B's).
+    directions_body : ndarray, shape (n, 3)
         Unit directions of the force each thruster exerts on the chaser.
     thrust_n : float
         Full thrust of each thruster, N.
-    thrust_scale : ndarray, shape (8,), optional
+    thrust_scale : ndarray, shape (n,), optional
         Each thruster's thrust as a multiple of ``thrust_n`` (a dispersed chaser's, :meth:`dispersed`);
         None: all 1.
     """
@@ -77,9 +81,10 @@ class ThrusterGeometry:
     def __post_init__(self) -> None:
         p = np.asarray(self.positions_body_m, dtype=float)
         d = np.asarray(self.directions_body, dtype=float)
-        if p.shape != (N_THRUSTERS, 3) or d.shape != (N_THRUSTERS, 3):
+        if p.shape != d.shape or p.shape not in _LAYOUT_SHAPES:
             raise ValueError(
-                f"positions_body_m and directions_body must have shape ({N_THRUSTERS}, 3), got {p.shape} and {d.shape}"
+                f"positions_body_m and directions_body must have shape ({N_THRUSTERS}, 3) or ({2 * N_THRUSTERS}, 3), "
+                f"got {p.shape} and {d.shape}"
             )
         norms = np.linalg.norm(d, axis=1)
         bad = np.flatnonzero(np.abs(norms - 1.0) > 1e-6)
@@ -91,31 +96,49 @@ class ThrusterGeometry:
             raise ValueError(f"thrust_n={self.thrust_n} must be positive")
         if self.thrust_scale is not None:
             scale = np.asarray(self.thrust_scale, dtype=float)
-            if scale.shape != (N_THRUSTERS,) or not np.all(scale > 0):
-                raise ValueError(f"thrust_scale must be {N_THRUSTERS} positive factors, got {scale}")
+            if scale.shape != (p.shape[0],) or not np.all(scale > 0):
+                raise ValueError(f"thrust_scale must be {p.shape[0]} positive factors, got {scale}")
             object.__setattr__(self, "thrust_scale", scale)
         object.__setattr__(self, "positions_body_m", p)
         object.__setattr__(self, "directions_body", d)
 
+    @property
+    def n_physical(self) -> int:
+        """Thrusters on board: 8 or 16."""
+        return self.positions_body_m.shape[0]
+
     @classmethod
     def of(cls, thrusters: Thrusters) -> ThrusterGeometry:
-        """Geometry of a scenario's ``thrusters`` section."""
+        """Geometry of every thruster of a scenario's ``thrusters`` section: branch A's, then branch B's if any."""
         t = thrusters
-        return cls(np.array(t.positions_body_m, dtype=float), np.array(t.directions_body, dtype=float), t.thrust_n)
+        layouts = [t.branch_layout(b) for b in range(t.n_physical // N_THRUSTERS)]
+        return cls(
+            np.array([p for positions, _ in layouts for p in positions], dtype=float),
+            np.array([d for _, directions in layouts for d in directions], dtype=float),
+            t.thrust_n,
+        )
 
     def dispersed(self, drawn: DrawnDispersions) -> ThrusterGeometry:
         """The layout a chaser with the errors ``drawn`` flies: thrust scaled by 1 + the thrust fractions,
         directions tilted by the misalignments, positions moved by their errors and taken about the
-        flown centre of mass (the nominal one plus ``com_offset_m``)."""
-        positions = self.positions_body_m + np.asarray(drawn.position_m) - np.asarray(drawn.com_offset_m)
-        directions = tilted_directions(self.directions_body, drawn.misalignment_deg, drawn.misalignment_azimuth_deg)
-        scale = 1.0 + np.asarray(drawn.thrust_fraction)
+        flown centre of mass (the nominal one plus ``com_offset_m``).
+
+        The drawn thruster errors are branch A's (8 of each): branch B keeps its nominal thrust, directions
+        and positions, taken about the flown centre of mass like every thruster."""
+        a = slice(0, N_THRUSTERS)
+        position_error = np.zeros_like(self.positions_body_m)
+        position_error[a] = drawn.position_m
+        positions = self.positions_body_m + position_error - np.asarray(drawn.com_offset_m)
+        directions = self.directions_body.copy()
+        directions[a] = tilted_directions(directions[a], drawn.misalignment_deg, drawn.misalignment_azimuth_deg)
+        scale = np.ones(self.n_physical)
+        scale[a] = 1.0 + np.asarray(drawn.thrust_fraction)
         if self.thrust_scale is not None:
             scale = scale * self.thrust_scale
         return ThrusterGeometry(positions, directions, self.thrust_n, scale)
 
     def force_torque_matrix(self) -> Array:
-        """Body force and torque per unit open fraction, shape (6, 8): column i is ``T_i [d_i; r_i × d_i]``
+        """Body force and torque per unit open fraction, shape (6, n): column i is ``T_i [d_i; r_i × d_i]``
         (``T_i`` = ``thrust_n`` times ``thrust_scale[i]``).
 
         Rows 0-2 are forces (N), rows 3-5 torques about the centre of mass (N m).

@@ -38,6 +38,16 @@ fast path share it, so both give the same floats. The kernels keep the order of 
 numpy code they replaced; its small matrix products (thrust loads, LVLH rotation), which BLAS had
 fused into multiply-adds, are plain sums in index order here, so results moved by the last bit.
 
+Thrusters, valves and branches
+------------------------------
+The chaser carries branch A's 8 thrusters and optionally branch B's 8 (numbers 9..16); the pulse table,
+the delivered fractions and the force/torque columns have one column per physical thruster. A command's
+8 channels are booked on the branch they are routed to when it is taken, so a switch
+(:meth:`World.apply_fdir`) acts from the next command while the pulses in flight finish where they
+started. A latch valve closed at ``t_k`` stops the thrusters it feeds from ``t_k + closing_time_s`` exactly:
+the substep it falls in keeps only the open time before it (:func:`msr_dynamics_node.pulses.cut_at_valves`).
+The branch and the cut times are small arrays the kernels read, written in place by :class:`World`.
+
 Modelled: two-body + J2 gravity, exponential-atmosphere drag (co-rotating atmosphere),
 cannonball SRP with cylindrical shadow, thruster forces and torques, Euler's equations with
 principal inertia, optional gravity-gradient torque. Not modelled: mass change with
@@ -56,7 +66,7 @@ from numpy.typing import NDArray
 from msr_common import rotations
 from msr_common.dispersions import drawn_dispersions
 from msr_common.jit import njit
-from msr_common.samples import CommandSample, FaultSample, Truth
+from msr_common.samples import CommandSample, FaultSample, FdirDecision, Truth
 from msr_common.scenario import N_THRUSTERS, InitialState, Orbit, Scenario, flown_inertia, flown_mass_kg
 from msr_dynamics_node import frames
 from msr_dynamics_node.environment import BallisticCoefficients, MarsEnvironment
@@ -64,6 +74,7 @@ from msr_dynamics_node.pulses import (
     SHAPE_ERROR,
     book_command,
     command_fields,
+    cut_at_valves,
     pulse_integrals,
     raise_for_command,
     validity_error,
@@ -78,6 +89,7 @@ from msr_dynamics_node.thrusters import (
 )
 
 Array = NDArray[np.float64]
+Ints = NDArray[np.int64]
 
 STATE_SIZE = 19
 TRUTH_SIZE = 23
@@ -319,14 +331,16 @@ def advance_period(
     period_s: float,
     step_s: float,
     substeps: int,
+    cut_s: Array,
 ) -> None:
     """Integrate one control period ``[t_k, t_k + period_s)`` in ``substeps`` RK4 steps of ``step_s``; updates ``s``.
 
     Over each step the thrust is held at the exact mean of the pulses over that step: the
     delivered open time per thruster (:func:`msr_dynamics_node.pulses.pulse_integrals` of the first
-    ``n_pulses`` rows of the pulse table ``pulses``, with ``fault`` applied by eq. (30)) times
-    ``load_per_fraction_T`` (8, 6) (body acceleration N/kg and torque N m per unit open fraction),
-    over ``step_s``. Writes the period's mean delivered open fractions into ``delivered`` (8,).
+    ``n_pulses`` rows of the pulse table ``pulses``, with ``fault`` applied by eq. (30), and nothing from
+    each thruster's valve cut time ``cut_s`` (n_physical,) s on, :func:`msr_dynamics_node.pulses.cut_at_valves`)
+    times ``load_per_fraction_T`` (n_physical, 6) (body acceleration N/kg and torque N m per unit open
+    fraction), over ``step_s``. Writes the period's mean delivered open fractions into ``delivered`` (n_physical,).
     """
     loads = np.zeros((substeps, load_per_fraction_T.shape[1]))
     faulty = int(fault[FAULT_INDEX]) >= 0 and not (fault[FAULT_END] <= t_k or fault[FAULT_ONSET] >= t_k + period_s)
@@ -337,7 +351,8 @@ def advance_period(
     boundaries = np.empty(substeps + 1)
     for j in range(substeps + 1):
         boundaries[j] = t_k + j * step_s
-    integ = pulse_integrals(boundaries, pulses, n_pulses, fault)  # (substeps, 8) open time, s
+    integ = pulse_integrals(boundaries, pulses, n_pulses, fault)  # (substeps, n_physical) open time, s
+    cut_at_valves(integ, boundaries, pulses, n_pulses, fault, cut_s)
     n_thr, n_load = load_per_fraction_T.shape
     for i in range(n_thr):
         acc = 0.0
@@ -367,16 +382,18 @@ def apply_command(
     rise_s: Array,
     shaped: bool,
     rise_error_s: Array,
+    branch: Ints,
 ) -> tuple[int, int]:
     """Take the command stamped ``t_s`` for period ``k`` (``t_k = k period_s``, s): checks, then its pulses booked.
 
-    The pulses in flight are the first ``n_pulses`` rows of ``table`` (4, cap, 8) and ``end_s`` (cap,)
-    (:func:`msr_dynamics_node.pulses.book_command`, which starts them at ``t_k + delay_s`` exactly, not at
-    the command's own stamp). ``applied_for`` is the period of the last command applied
+    The pulses in flight are the first ``n_pulses`` rows of ``table`` (4, cap, n_physical) and ``end_s``
+    (cap,) (:func:`msr_dynamics_node.pulses.book_command`, which starts them at ``t_k + delay_s`` exactly, not
+    at the command's own stamp). ``applied_for`` is the period of the last command applied
     (:data:`NOT_APPLIED` for none); ``on_s`` and ``rise_s`` (8,) s the command's on-times and rise times,
-    ``shaped`` whether it had them as (8,) arrays. The pulses rise in the commanded rise times plus
-    ``rise_error_s`` (8,) s, at least 0 (a dispersed chaser's, :mod:`msr_common.dispersions`; zeros
-    otherwise). Returns a status (:data:`APPLIED`, ...; see there) in the order the checks are made, and
+    ``shaped`` whether it had them as (8,) arrays. The 8 channels drive the thrusters of branch ``branch[0]``
+    (0: A, columns 0..7; 1: B, columns 8..15). The pulses rise in the commanded rise times plus those
+    thrusters' ``rise_error_s`` (n_physical,) s, at least 0 (a dispersed chaser's, :mod:`msr_common.dispersions`;
+    zeros otherwise). Returns a status (:data:`APPLIED`, ...; see there) in the order the checks are made, and
     the new pulse count.
     """
     t_k = k * period_s
@@ -389,7 +406,9 @@ def apply_command(
         return error, n_pulses
     if n_pulses == end_s.shape[0]:
         return PULSES_FULL, n_pulses
-    return APPLIED, book_command(table, end_s, n_pulses, t_k, delay_s, on_s, np.maximum(rise_s + rise_error_s, 0.0))
+    c0 = N_THRUSTERS * branch[0]
+    rise = np.maximum(rise_s + rise_error_s[c0 : c0 + N_THRUSTERS], 0.0)
+    return APPLIED, book_command(table, end_s, n_pulses, t_k, delay_s, on_s, rise, c0)
 
 
 @njit
@@ -466,13 +485,18 @@ class World:
     period_s : control period Ts, s.
     substeps : RK4 steps per control period.
     fault : the thruster fault, or None.
-    rise_error_s : (8,) added to every commanded rise time of each thruster, s (default zeros; a dispersed
-        chaser's, :meth:`from_scenario`).
+    rise_error_s : (8,) or (n_physical,) added to every commanded rise time of each thruster, s (default
+        zeros; a dispersed chaser's, :meth:`from_scenario`; 8 entries are branch A's, branch B's are then 0).
+    valve_feeds : the thrusters (numbers 1..n_physical) each latch valve feeds (default: one valve per
+        thruster; :meth:`~msr_common.scenario.Thrusters.valve_feeds`).
+    closing_time_s : from a valve's close command to no flow, s.
 
     Notes
     -----
-    Use per period: :meth:`truth` (and :meth:`fault_truth`) at ``t_k``, then
-    :meth:`apply` the command stamped ``t_k``, then :meth:`advance` to ``t_{k+1}``.
+    Use per period: :meth:`truth` (and :meth:`fault_truth`) at ``t_k``, then in a closed loop
+    :meth:`apply_fdir` the recovery's decision stamped ``t_{k-1}``, then :meth:`apply` the command
+    stamped ``t_k``, then :meth:`advance` to ``t_{k+1}``. The 8 channels of a command drive branch A
+    (thrusters 1..8) until a decision switches them to branch B (9..16).
     The run is deterministic: no random draws are made here (the pulse delays and rise
     times come with the commands).
     """
@@ -487,26 +511,44 @@ class World:
         substeps: int,
         fault: ThrusterFault | None = None,
         rise_error_s: Array | None = None,
+        valve_feeds: Sequence[Sequence[int]] | None = None,
+        closing_time_s: float = 0.05,
     ) -> None:
-        self.rise_error_s = np.zeros(N_THRUSTERS) if rise_error_s is None else np.array(rise_error_s, dtype=float)
+        n_physical = geometry.n_physical
+        self.rise_error_s = np.zeros(n_physical)
+        """(n_physical,) added to every commanded rise time of each thruster, s."""
+        if rise_error_s is not None:
+            given = np.array(rise_error_s, dtype=float)
+            if given.shape not in ((N_THRUSTERS,), (n_physical,)):
+                raise ValueError(f"rise_error_s must have shape ({N_THRUSTERS},) or ({n_physical},), got {given.shape}")
+            self.rise_error_s[: given.size] = given
+        feeds = [[i] for i in range(1, n_physical + 1)] if valve_feeds is None else [list(f) for f in valve_feeds]
+        fed = sorted(i for f in feeds for i in f)
+        if fed != list(range(1, n_physical + 1)):
+            raise ValueError(f"valve_feeds={feeds} must feed each of the thrusters 1..{n_physical} exactly once")
+        self._valve_feeds = [np.array(f, dtype=np.int64) - 1 for f in feeds]
+        self.closing_time_s = float(closing_time_s)
+        self._valve_cut = np.full(len(feeds), math.inf)  # when each valve stops its flow, s
+        self._cut = np.full(n_physical, math.inf)  # the same per thruster, as advance_period reads it
+        self._branch = np.zeros(1, dtype=np.int64)  # the branch the channels drive, as apply_command reads it
         self.period_s = period_s
         self.substeps = substeps
         self.step_s = self.period_s / self.substeps
         self.geometry = geometry
-        self._ft_per_fraction = self.geometry.force_torque_matrix()  # (6, 8)
+        self._ft_per_fraction = self.geometry.force_torque_matrix()  # (6, n_physical)
         load = self._ft_per_fraction.copy()
         load[:3] /= mass_kg
-        self._load_per_fraction_T = np.ascontiguousarray(load.T)  # (8, 6): accel N/kg, torque N m
+        self._load_per_fraction_T = np.ascontiguousarray(load.T)  # (n_physical, 6): accel N/kg, torque N m
         self.fault = fault
         self._fault = fault_parameters(fault)
         self._params = np.ascontiguousarray(parameters, dtype=float)
         self._step_index = 0
         # pulses in flight: a pulse table (msr_dynamics_node.pulses) and each row's end time, first _n_pulses rows
-        self._pulses = np.zeros((4, 8, N_THRUSTERS))
+        self._pulses = np.zeros((4, 8, n_physical))
         self._pulse_end = np.zeros(8)
         self._n_pulses = 0
         self._applied_for: int | None = None
-        self._delivered = np.zeros(N_THRUSTERS)
+        self._delivered = np.zeros(n_physical)
         self._state = np.array(state, dtype=float)
         self.advance_settings = (
             self._params,
@@ -515,15 +557,18 @@ class World:
             self.period_s,
             self.step_s,
             self.substeps,
+            self._cut,
         )
-        """The arguments of :func:`advance_period` after the period's start, fixed for the run."""
+        """The arguments of :func:`advance_period` after the period's start, fixed for the run (the valves' cut
+        times are an array :meth:`apply_fdir` writes in place)."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, *, gravity_gradient: bool = True) -> World:
         """The world of ``scenario``; ``gravity_gradient`` says whether that torque acts on the chaser.
 
         A scenario with dispersions flies its drawn errors (:func:`~msr_common.dispersions.drawn_dispersions`):
-        thruster layout (:meth:`ThrusterGeometry.dispersed`), mass, principal moments and rise times."""
+        thruster layout (:meth:`ThrusterGeometry.dispersed`), mass, principal moments and rise times (branch A's).
+        The thrusters are both branches' when the chaser carries branch B, fed by the scenario's valves."""
         s = scenario
         geometry, chaser = ThrusterGeometry.of(s.thrusters), s.chaser
         drawn = drawn_dispersions(s)
@@ -551,6 +596,8 @@ class World:
             s.substeps,
             ThrusterFault.of(s.fault) if s.fault is not None else None,
             None if drawn is None else np.array(drawn.rise_time_s),
+            s.thrusters.valve_feeds(),
+            s.thrusters.valves.closing_time_s,
         )
 
     # ------------------------------------------------------------------ time
@@ -566,8 +613,26 @@ class World:
 
     @property
     def delivered_fractions(self) -> Array:
-        """(8,) mean delivered open fraction of each thruster over the last advanced period (faults included)."""
+        """(n_physical,) mean delivered open fraction of each thruster over the last advanced period (faults and
+        closed valves included)."""
         return self._delivered.copy()
+
+    @property
+    def branch(self) -> int:
+        """The branch the 8 channels of the next command drive: 0 (A, thrusters 1..8) or 1 (B, 9..16)."""
+        return int(self._branch[0])
+
+    @property
+    def valve_open(self) -> NDArray[np.bool_]:
+        """(n_valves,) whether each latch valve lets propellant through at ``t_k`` (False from its cut time on)."""
+        return self._valve_cut > self.t_s
+
+    @property
+    def routing(self) -> tuple[Ints, Array]:
+        """The arrays the kernels read the recovery's acts from, written in place by :meth:`apply_fdir`: the branch
+        the channels drive (1,) (:func:`apply_command`) and each thruster's valve cut time (n_physical,), s
+        (``inf`` while open; :func:`advance_period`, also in :attr:`advance_settings`)."""
+        return self._branch, self._cut
 
     # ------------------------------------------------------------------ outputs
     def inertial_state(self) -> InertialState:
@@ -606,6 +671,37 @@ class World:
         )
 
     # ------------------------------------------------------------------ stepping
+    def apply_fdir(self, decision: FdirDecision, k: int | None = None) -> None:
+        """Act on the recovery's decision from ``t_k`` on; call before :meth:`apply` of the command stamped ``t_k``.
+
+        The commands from ``t_k`` on drive ``decision.branch`` (pulses in flight finish on the thrusters they
+        started on). Each valve newly commanded closed in ``decision.valve_closed`` (n_valves,) stops the
+        thrusters it feeds from ``t_k + closing_time_s`` on; a valve already closed keeps its cut time, and
+        none reopens.
+
+        Parameters
+        ----------
+        decision : the decision stamped ``t_{k-1}`` (:class:`~msr_common.samples.FdirDecision`).
+        k : the period it acts from; default the world's current step (the compiled flight loop advances the
+            world's arrays, not its step counter).
+
+        Raises
+        ------
+        ValueError
+            If the branch is not one the chaser carries or ``valve_closed`` is not one flag per valve.
+        """
+        n_branches = self.geometry.n_physical // N_THRUSTERS
+        if not 0 <= decision.branch < n_branches:
+            raise ValueError(f"branch={decision.branch} must be in 0..{n_branches - 1} (the chaser's branches)")
+        closed = np.asarray(decision.valve_closed, dtype=bool)
+        if closed.shape != self._valve_cut.shape:
+            raise ValueError(f"valve_closed must have shape {self._valve_cut.shape}, got {closed.shape}")
+        t_k = (self._step_index if k is None else k) * self.period_s
+        self._branch[0] = decision.branch
+        for v in np.flatnonzero(closed & np.isinf(self._valve_cut)):
+            self._valve_cut[v] = t_k + self.closing_time_s
+            self._cut[self._valve_feeds[v]] = self._valve_cut[v]
+
     def apply(self, command: CommandSample) -> None:
         """Take the thruster command for the period starting at ``t_k``; call once per period before :meth:`advance`.
 
@@ -624,7 +720,7 @@ class World:
         while True:
             status, n = apply_command(
                 self._pulses, self._pulse_end, self._n_pulses, applied_for, k, self.period_s,
-                float(command.t_s), delay, on, rise, shaped, self.rise_error_s,
+                float(command.t_s), delay, on, rise, shaped, self.rise_error_s, self._branch,
             )  # fmt: skip
             if status != PULSES_FULL:
                 break
@@ -645,16 +741,16 @@ class World:
 
     @property
     def kernel_state(self) -> tuple[Array, Array, Array, Array, int]:
-        """The arrays the kernels write in place: the state (19,), the delivered fractions (8,), the pulse
-        table (4, cap, 8) and each row's end time (cap,), s, and the pulse count (the table may be replaced,
-        :meth:`grow_pulses`)."""
+        """The arrays the kernels write in place: the state (19,), the delivered fractions (n_physical,), the
+        pulse table (4, cap, n_physical) and each row's end time (cap,), s, and the pulse count (the table may be
+        replaced, :meth:`grow_pulses`)."""
         return self._state, self._delivered, self._pulses, self._pulse_end, self._n_pulses
 
     def grow_pulses(self, n_pulses: int | None = None) -> None:
         """Double the pulse table, keeping its first ``n_pulses`` rows (default: the rows in flight)."""
         n = self._n_pulses if n_pulses is None else n_pulses
         self._n_pulses = n
-        table = np.zeros((4, 2 * n, N_THRUSTERS))
+        table = np.zeros((4, 2 * n, self._pulses.shape[2]))
         table[:, :n] = self._pulses[:, :n]
         end = np.zeros(2 * n)
         end[:n] = self._pulse_end[:n]

@@ -40,7 +40,7 @@ from msr_common.samples import (
     MODE_RECONFIGURED,
     FdirDecision,
 )
-from msr_common.scenario import N_THRUSTERS, Mission, Scenario, flown_mass_kg
+from msr_common.scenario import Mission, Scenario, flown_mass_kg
 from msr_dynamics_node.thrusters import ThrusterGeometry
 from msr_gnc_node.guidance import ApproachGuidance
 
@@ -215,11 +215,13 @@ def outcomes(
     ----------
     t_s, position_lvlh_m, velocity_lvlh_mps, attitude_error_deg : (K+1,), (K+1, 3), (K+1, 3), (K+1,)
         The truth, as :func:`capture_outcome` takes it.
-    delivered_fractions : (K, 8) ndarray, optional
-        Mean open fraction each thruster delivered over each period (faults included; the
-        ``/msr/thrusters/delivered`` messages). Each thruster's impulse is its flown thrust (with the run's
-        drawn thrust error, :meth:`~msr_dynamics_node.thrusters.ThrusterGeometry.dispersed`) times it
-        times the control period; the mass is the flown one. Without it Δv and propellant are None.
+    delivered_fractions : (K, n_physical) ndarray, optional
+        Mean open fraction each physical thruster (branch A's 8, then branch B's if the chaser carries it)
+        delivered over each period (faults and closed valves included; the ``/msr/thrusters/delivered``
+        messages). Each thruster's impulse is its flown thrust in the layout of every thruster on board
+        (:meth:`~msr_dynamics_node.thrusters.ThrusterGeometry.of`, whose force/torque matrix is (6, n_physical);
+        branch A's with the run's drawn thrust error, :meth:`~msr_dynamics_node.thrusters.ThrusterGeometry.dispersed`)
+        times it times the control period; the mass is the flown one. Without it Δv and propellant are None.
     """
     guidance = ApproachGuidance.of(scenario.guidance, np.array(scenario.chaser.initial.position_lvlh_m))
     planned_s = planned_capture_s(guidance, t_s, scenario.mission)
@@ -239,7 +241,7 @@ def outcomes(
         geometry = ThrusterGeometry.of(scenario.thrusters)
         if drawn is not None:
             geometry = geometry.dispersed(drawn)
-        scale = np.ones(N_THRUSTERS) if geometry.thrust_scale is None else geometry.thrust_scale
+        scale = np.ones(geometry.n_physical) if geometry.thrust_scale is None else geometry.thrust_scale
         impulse_ns = delivered_fractions * (geometry.thrust_n * scale) * scenario.time.control_period_s
     safety = safety_outcome(
         t_s,

@@ -44,6 +44,8 @@ STAMPED_FIRST = frozenset(
         "msr_interfaces/msg/NavSolution",
         "msr_interfaces/msg/FaultTruth",
         "msr_interfaces/msg/FdiStatus",
+        "msr_interfaces/msg/ValveState",
+        "msr_interfaces/msg/FdirCommand",
     }
 )
 """Types whose CDR payload starts with a builtin_interfaces/Time (a Header, or Clock's clock)."""

@@ -10,7 +10,7 @@ import numpy as np
 
 from msr_common import rotations, topics, wire
 from msr_common.dispersions import SHAPES, drawn_dispersions
-from msr_common.scenario import N_THRUSTERS, Scenario
+from msr_common.scenario import Scenario
 from msr_fdi_node.evaluation import evaluate
 from msr_orchestrator.bag.reader import messages
 from msr_orchestrator.outcomes import outcomes
@@ -72,7 +72,7 @@ def run_result(scenario: Scenario, bag: Path) -> dict[str, Any]:
         np.array(
             [np.degrees(rotations.angle_between(wire.quat(m.pose.pose.orientation), IDENTITY)) for m in relatives]
         ),
-        np.array(delivered, dtype=float).reshape(-1, N_THRUSTERS),
+        np.array(delivered, dtype=float).reshape(-1, scenario.thrusters.n_physical),
     )
     if statuses:
         out["fdi"] = evaluate(wire.fdi_trace(statuses), scenario.fault).as_dict()

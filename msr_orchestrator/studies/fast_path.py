@@ -59,7 +59,8 @@ class Flight:
     command: CommandColumns
     """The commands as the FDI receives them (wire form: stamp times, no wrench)."""
     delivered_fractions: NDArray[np.float64]
-    """(K, 8) mean open fraction each thruster delivered over each period [t_k, t_{k+1}), faults included."""
+    """(K, n_physical) mean open fraction each thruster (branch A's 8, then branch B's if any) delivered over each
+    period [t_k, t_{k+1}), faults and closed valves included."""
 
     @cached_property
     def navs(self) -> list[NavSample]:

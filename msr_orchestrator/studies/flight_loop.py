@@ -94,8 +94,11 @@ def flight_loop(
     pulse_count: Ints,
     world_settings: tuple,
     rise_error_s: Array,
+    branch: Ints,
+    k_end: int,
 ) -> tuple[int, int, int, int, int]:
-    """Steps ``k0`` (from its phase ``phase0``) to K = ``t_s.size - 1`` of a flight, writing its columns.
+    """Steps ``k0`` (from its phase ``phase0``) to ``k_end - 1`` (at most K = ``t_s.size - 1``) of a flight,
+    writing its columns.
 
     Parameters
     ----------
@@ -121,28 +124,34 @@ def flight_loop(
         (:func:`msr_gnc_node.gnc.gnc_period`).
     state, delivered, pulses, pulse_end
         The world's state arrays (:attr:`World.kernel_state`).
-    delivered_fractions : (K, 8) ndarray
+    delivered_fractions : (K, n_physical) ndarray
         Output: row k is ``delivered`` after period k, the mean open fraction each thruster delivered over
         ``[t_k, t_{k+1})`` (what the dynamics node publishes on ``/msr/thrusters/delivered``).
     pulse_count : (1,) ndarray
         The number of pulses in flight (updated in place).
     world_settings : tuple
         :attr:`World.advance_settings`.
-    rise_error_s : (8,) ndarray
+    rise_error_s : (n_physical,) ndarray
         :attr:`World.rise_error_s`.
+    branch : (1,) ndarray
+        The branch the channels drive (:attr:`World.routing`).
+    k_end : int
+        The step the loop stops at, before its NAV phase (K + 1: the whole flight), so that the world may act
+        on a recovery's decision (:meth:`World.apply_fdir`) before the loop resumes there.
 
     Returns
     -------
     (outcome, k, phase, stage outcome, stage status)
-        :data:`FLOWN` (k = K + 1), or why and where the loop stopped, with the stopping core's outcome
-        and status (those of :func:`gnc_period`; the status of the others).
+        :data:`FLOWN` (k = ``min(k_end, K + 1)``), or why and where the loop stopped, with the stopping core's
+        outcome and status (those of :func:`gnc_period`; the status of the others).
     """
     n_steps = t_s.size - 1
     n_thr = open_rates.shape[1]
     period_s = world_settings[3]
     row = np.empty(ROW_SIZE)
     phase = phase0
-    for k in range(k0, n_steps + 1):
+    k_stop = min(k_end, n_steps + 1)
+    for k in range(k0, k_stop):
         if phase == NAV:
             truth = lvlh_truth(state)
             position_lvlh_m[k] = truth[0:3]
@@ -180,7 +189,7 @@ def flight_loop(
             # A typed flag, not the literal True: the one signature World.apply compiles and loads.
             status, n_pulses = apply_command(
                 pulses, pulse_end, pulse_count[0], applied_for, k, period_s, command_t_s[k], delay_s[k],
-                on_times_s[k], rise_times_s[k], np.bool_(True), rise_error_s,
+                on_times_s[k], rise_times_s[k], np.bool_(True), rise_error_s, branch,
             )  # fmt: skip
             if status == PULSES_FULL:
                 return WORLD_NO_ROOM, k, WORLD, 0, status
@@ -190,7 +199,7 @@ def flight_loop(
             advance_period(state, delivered, pulses, n_pulses, k * period_s, *world_settings)
             delivered_fractions[k] = delivered
         phase = NAV
-    return FLOWN, n_steps + 1, NAV, 0, 0
+    return FLOWN, k_stop, NAV, 0, 0
 
 
 def fly_columns(
@@ -202,7 +211,7 @@ def fly_columns(
     yet stepped; their state arrays are advanced in place (their Python-side counters are not: they are
     spent afterwards). Returns the truth times (K+1,) s, positions and velocities (K+1, 3), LVLH, m and
     m/s, attitude errors (K+1,) deg, the NAV samples and commands as received, and the open fractions the
-    thrusters delivered over each period (K, 8).
+    thrusters delivered over each period (K, n_physical).
 
     Raises
     ------
@@ -234,7 +243,7 @@ def fly_columns(
             lidar, chaser, target, nav_model.lidar_error, nav_model.latency_s, nav_model.fifo, nav_model.ring,
             nav_model.last_t, xi, buffer, gnc.estimate_buffer, clock, gnc.histories, gnc.kernel_settings,
             state, delivered, delivered_fractions, pulses, pulse_end, pulse_count, world.advance_settings,
-            world.rise_error_s,
+            world.rise_error_s, world.routing[0], n_steps + 1,
         )  # fmt: skip
         if outcome == FLOWN:
             return t, pos, vel, np.degrees(angle), nav, cmd, delivered_fractions

@@ -17,13 +17,21 @@ import pytest
 from msr_common import rotations, wire
 from msr_common.columns import CommandColumns, NavColumns
 from msr_common.random_streams import stream
-from msr_common.samples import CommandSample, NavSample
+from msr_common.samples import ACTION_SWITCH_BRANCH, BRANCH_B, MODE_RECONFIGURED, CommandSample, FdirDecision, NavSample
 from msr_common.scenario import Scenario, load_scenario
 from msr_dynamics_node.world import World
 from msr_gnc_node.gnc import Gnc
 from msr_gnc_node.nav_model import NavModel
 from msr_orchestrator.studies.fast_path import Flight, fly
-from msr_orchestrator.studies.flight_loop import fly_columns, through_stamp
+from msr_orchestrator.studies.flight_loop import (
+    FLOWN,
+    GNC_NO_ROOM,
+    NAV,
+    WORLD_NO_ROOM,
+    flight_loop,
+    fly_columns,
+    through_stamp,
+)
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
@@ -35,11 +43,19 @@ def _objects(scenario: Scenario) -> tuple[World, NavModel, Gnc]:
     return World.from_scenario(scenario), NavModel.from_scenario(scenario), Gnc.from_scenario(scenario)
 
 
-def _stepped(world: World, nav_model: NavModel, gnc: Gnc, n: int, period_ns: int) -> tuple:
-    """The flight's columns from the objects stepped as the nodes step them."""
+def _stepped(
+    world: World,
+    nav_model: NavModel,
+    gnc: Gnc,
+    n: int,
+    period_ns: int,
+    decisions: dict[int, FdirDecision] | None = None,
+) -> tuple:
+    """The flight's columns from the objects stepped as the nodes step them; the world acts on ``decisions[k]``
+    at step k, before it takes the command, as the dynamics node does in a closed loop."""
     t = np.arange(n + 1) * period_ns / wire.NS
     pos, vel, att = np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.empty(n + 1)
-    delivered = np.empty((n, 8))
+    delivered = np.empty((n, world.kernel_state[1].size))
     navs: list[NavSample] = []
     commands: list[CommandSample] = []
     for k in range(n + 1):
@@ -52,6 +68,8 @@ def _stepped(world: World, nav_model: NavModel, gnc: Gnc, n: int, period_ns: int
         vel[k] = truth.velocity_lvlh_mps
         att[k] = np.degrees(rotations.angle_between(truth.q_lvlh_body, IDENTITY))
         if k < n:
+            if decisions and k in decisions:
+                world.apply_fdir(decisions[k])
             world.apply(sent)
             world.advance()
             delivered[k] = world.delivered_fractions
@@ -168,3 +186,69 @@ def test_compiled_stamps_are_the_wires() -> None:
     times = np.concatenate([np.arange(20001) * 0.1, np.arange(200) * 100_000_000 / wire.NS, rng.uniform(0, 2e3, 5000)])
     compiled = np.array([through_stamp(t) for t in times])
     _assert_same_bits(compiled, np.array([wire.through_stamp(t) for t in times]), "stamps")
+
+
+def _compiled_in_segments(
+    world: World, nav_model: NavModel, gnc: Gnc, n: int, period_ns: int, decisions: dict[int, FdirDecision]
+) -> tuple:
+    """:func:`fly_columns`' loop stopped before each step k of ``decisions`` for the world to act on the decision."""
+    t = np.arange(n + 1) * period_ns / wire.NS
+    pos, vel, angle = np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.empty(n + 1)
+    nav = NavColumns(*(np.empty((n + 1, *shape)) for shape in ((), (), (3,), (4,), (4,))), np.empty(n + 1, bool))
+    lidar, chaser, target = nav_model.draw_noise(n + 1)
+    xi = gnc.modulator.delay.draws(n + 1)
+    cmd = CommandColumns(np.empty(n + 1), np.empty((n + 1, 8)), np.empty((n + 1, 8)), np.empty(n + 1),
+                         gnc.modulator.draw_rise_noise(n + 1))  # fmt: skip
+    buffer = np.empty(2 * 8 + 6)
+    state, delivered, _, _, n_pulses = world.kernel_state
+    delivered_fractions = np.empty((n, delivered.size))
+    pulse_count = np.array([n_pulses], dtype=np.int64)
+    clock = gnc.load_clock()
+    k, phase = 0, NAV
+    for k_end in [*sorted(decisions), n + 1]:
+        while True:
+            _, _, pulses, pulse_end, _ = world.kernel_state
+            outcome, k, phase, _, _ = flight_loop(
+                k, phase, t, pos, vel, angle,
+                nav.t_s, nav.measurement_t_s, nav.lidar_position_m, nav.q_chaser, nav.q_target, nav.valid,
+                cmd.t_s, cmd.open_rates, cmd.on_times_s, cmd.delay_s, cmd.rise_times_s,
+                lidar, chaser, target, nav_model.lidar_error, nav_model.latency_s, nav_model.fifo, nav_model.ring,
+                nav_model.last_t, xi, buffer, gnc.estimate_buffer, clock, gnc.histories, gnc.kernel_settings,
+                state, delivered, delivered_fractions, pulses, pulse_end, pulse_count, world.advance_settings,
+                world.rise_error_s, world.routing[0], k_end,
+            )  # fmt: skip
+            if outcome == FLOWN:
+                break
+            assert outcome in (GNC_NO_ROOM, WORLD_NO_ROOM), outcome
+            if outcome == GNC_NO_ROOM:
+                gnc.make_room()
+            else:
+                world.grow_pulses(int(pulse_count[0]))
+        assert k == k_end
+        if k_end in decisions:
+            world.apply_fdir(decisions[k_end], k=k_end)
+    return t, pos, vel, np.degrees(angle), nav, cmd, delivered_fractions
+
+
+def test_the_compiled_loop_flies_a_valve_closed_and_a_branch_switched_as_the_world_stepped() -> None:
+    a = load_scenario(SCENARIOS / "stuck_open.yaml").thrusters.directions_body
+    branch_b = {"directions_body": [a[(i + 1) % 8] for i in range(8)]}  # a wrench of its own
+    scenario = load_scenario(SCENARIOS / "stuck_open.yaml", overrides=[*SHORT, f"thrusters.branch_b={branch_b}"])
+    faulty = scenario.fault.thruster - 1
+    closed = np.zeros(16, dtype=bool)
+    closed[faulty] = True
+    switch = FdirDecision(24.9, MODE_RECONFIGURED, ACTION_SWITCH_BRANCH, BRANCH_B, np.ones(8, bool), closed.copy())
+    closed[8 + 2] = True  # then a valve of branch B too
+    again = replace(switch, t_s=29.9, valve_closed=closed)
+    decisions = {250: switch, 300: again}
+    period_ns = wire.to_ns(scenario.time.control_period_s)
+    compiled = Flight(scenario, *_compiled_in_segments(*_objects(scenario), scenario.n_steps, period_ns, decisions))
+    stepped = Flight(scenario, *_stepped(*_objects(scenario), scenario.n_steps, period_ns, decisions))
+    _assert_same_flight(compiled, stepped)
+    delivered = compiled.delivered_fractions
+    assert delivered.shape == (scenario.n_steps, 16)
+    np.testing.assert_allclose(delivered[200:250, faulty], 1.0, rtol=1e-12)  # stuck open from 20 s ...
+    assert np.all(delivered[251:, faulty] == 0.0)  # ... until its valve is shut at 25.05 s
+    assert np.all(delivered[:250, 8:] == 0.0) and delivered[251:300, 8:].max() > 0.0
+    assert np.all(delivered[301:, 8 + 2] == 0.0)
+    assert np.all(delivered[255:, :8] == 0.0)  # the last pulses of branch A are over

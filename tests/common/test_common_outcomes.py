@@ -154,6 +154,25 @@ def test_a_dispersed_run_spends_its_flown_thrust_on_its_flown_mass() -> None:
     assert undelivered["delta_v_mps"] is None
 
 
+def test_branch_b_spends_its_nominal_thrust_beside_branch_a_s_flown_one() -> None:
+    scenario = load_scenario(
+        SCENARIOS / "fault_free.yaml", ["dispersions=dispersions/realistic.yaml", "thrusters.branch_b={}"], seed=3
+    )
+    drawn = drawn_dispersions(scenario)
+    assert drawn is not None
+    n = 11
+    t = np.arange(n) * 0.1
+    position = np.tile([-20.0, 0.0, 0.0], (n, 1))
+    delivered = np.zeros((n - 1, 16))
+    delivered[4, :8] = 0.25  # branch A a quarter open over one period
+    delivered[6, 8:] = 0.5  # branch B half open over another
+    _, safety = outcomes(scenario, t, position, np.zeros((n, 3)), np.zeros(n), delivered)
+    impulse = np.sum(22.0 * (1.0 + np.array(drawn.thrust_fraction)) * 0.25 * 0.1) + 8 * 22.0 * 0.5 * 0.1
+    mass = 2000.0 * (1.0 + drawn.mass_fraction)
+    assert safety["delta_v_mps"] == pytest.approx(impulse / mass, rel=1e-12)
+    assert safety["propellant_kg"] == pytest.approx(impulse / (290.0 * G0_MPS2), rel=1e-12)
+
+
 def test_the_mission_section_has_defaults_and_refuses_out_of_range_values_by_name() -> None:
     scenario = load_scenario(SCENARIOS / "fault_free.yaml")
     assert scenario.mission == Mission() and scenario.mission.corridor_half_angle_deg == 10.0

@@ -12,9 +12,19 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
 from msr_common import wire
-from msr_common.samples import CommandSample, FdiSample, FdiTrace, NavSample, Truth
+from msr_common.samples import (
+    ACTION_SWITCH_BRANCH,
+    BRANCH_B,
+    MODE_RECONFIGURED,
+    CommandSample,
+    FdirDecision,
+    FdiSample,
+    FdiTrace,
+    NavSample,
+    Truth,
+)
 from msr_common.scenario import Fault, FaultType
-from msr_interfaces.msg import FaultTruth
+from msr_interfaces.msg import FaultTruth, FdirCommand, ValveState
 from msr_ros.convert import command_to_msgs, fault_truth_to_msg, nav_to_msg, stamp, status_to_msg, truth_to_msgs
 
 RNG = np.random.default_rng(7)
@@ -131,6 +141,31 @@ def test_fault_truth_decodes_to_the_scenario_fault() -> None:
     msg.fault_type = 9
     with pytest.raises(ValueError, match="fault_type=9"):
         wire.fault(msg)
+
+
+def test_a_recovery_decision_survives_its_message_and_the_valve_state_fills_its_own() -> None:
+    closed = np.zeros(16, dtype=bool)
+    closed[[2, 11]] = True
+    available = np.ones(8, dtype=bool)
+    available[2] = False
+    d = FdirDecision(
+        24.9, MODE_RECONFIGURED, ACTION_SWITCH_BRANCH, BRANCH_B, available, closed, 3, "confirmed isolation of 3"
+    )
+    assert (FdirCommand.MODE_RECONFIGURED, FdirCommand.ACTION_SWITCH_BRANCH) == (
+        MODE_RECONFIGURED,
+        ACTION_SWITCH_BRANCH,
+    )
+    m = deserialize_message(serialize_message(wire.fill_fdir_command(FdirCommand(), d)), FdirCommand)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec) == (24, 900_000_000)
+    back = wire.fdir_decision(m)
+    assert (back.t_s, back.mode, back.action, back.branch, back.isolated_thruster, back.reason) == (
+        24.9, MODE_RECONFIGURED, ACTION_SWITCH_BRANCH, BRANCH_B, 3, "confirmed isolation of 3",
+    )  # fmt: skip
+    assert back.channel_available.tolist() == available.tolist() and back.valve_closed.tolist() == closed.tolist()
+    assert back.valve_closed.dtype == np.bool_
+    v = wire.fill_valve_state(ValveState(), ~closed, BRANCH_B, wire.to_ns(25.0))
+    v = deserialize_message(serialize_message(v), ValveState)
+    assert list(v.open) == (~closed).tolist() and v.branch == 1 and v.header.stamp.sec == 25
 
 
 def test_wire_imports_no_ros() -> None:
