@@ -12,8 +12,11 @@ reference (:func:`planned_capture_s`): the step at which the reference, which re
 T = ln(v_far / v_near) / k (:mod:`msr_gnc_node.guidance`), enters the box. Without a capture the errors
 are given at the planned instant, where the capture was due, or at the end of the run if it ends first.
 
-Nothing acts on these measures yet: there is no collision avoidance manoeuvre (CAM) and no recovery, so
-``cam_triggered`` is always false until a recovery function exists.
+With a recovery (``recovery.policy`` other than ``none``) the flight's decisions give ``safety``'s
+``cam_triggered`` and the run's ``recovery`` (:func:`recovery_outcome`): what was done, and whether the
+collision avoidance manoeuvre (CAM) reached its hold point. The on-board recovery judges the corridor and
+the capture box from the NAV solution with the same geometry (:mod:`msr_common.mission_geometry`); these
+measures take the truth.
 
 :func:`capture_outcome` and :func:`safety_outcome` are the array core (no scenario, no ROS);
 :func:`outcomes` applies them to a scenario's flight.
@@ -153,8 +156,8 @@ def safety_outcome(
         ``corridor_excess_max_deg`` and ``corridor_excess_max_m`` (the largest
         :func:`~msr_common.mission_geometry.corridor_excess`);
         ``closest_approach_m`` (smallest distance to the target) and ``keep_out_violated`` (it is below
-        ``mission.keep_out_radius_m``); ``cam_triggered``, always false (no collision avoidance manoeuvre
-        exists yet); ``delta_v_mps``, the sum over periods and thrusters of the impulse magnitudes over the
+        ``mission.keep_out_radius_m``); ``cam_triggered``, False here (:func:`outcomes` sets it from the
+        recovery's decisions); ``delta_v_mps``, the sum over periods and thrusters of the impulse magnitudes over the
         mass (the Δv the thrusters spent, not the net velocity change), m/s; ``propellant_kg``, the summed
         impulse over Isp g0, kg; ``time_lost_s``, the capture instant minus the planned capture time
         (negative when early; None without capture).
@@ -208,6 +211,7 @@ def outcomes(
     velocity_lvlh_mps: Array,
     attitude_error_deg: Array,
     delivered_fractions: Array | None = None,
+    decisions: Sequence[FdirDecision] | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """``capture`` and ``safety`` of a flight of ``scenario`` (:func:`capture_outcome`, :func:`safety_outcome`).
 
@@ -222,6 +226,8 @@ def outcomes(
         (:meth:`~msr_dynamics_node.thrusters.ThrusterGeometry.of`, whose force/torque matrix is (6, n_physical);
         branch A's with the run's drawn thrust error, :meth:`~msr_dynamics_node.thrusters.ThrusterGeometry.dispersed`)
         times it times the control period; the mass is the flown one. Without it Δv and propellant are None.
+    decisions : sequence of FdirDecision, optional
+        The recovery's decisions (closed loop): ``safety["cam_triggered"]`` is whether one made a CAM.
     """
     guidance = ApproachGuidance.of(scenario.guidance, np.array(scenario.chaser.initial.position_lvlh_m))
     planned_s = planned_capture_s(guidance, t_s, scenario.mission)
@@ -253,6 +259,7 @@ def outcomes(
         flown_mass_kg(scenario.chaser.mass_kg, drawn),
         scenario.thrusters.specific_impulse_s,
     )
+    safety["cam_triggered"] = any(d.action == ACTION_CAM for d in decisions or ())
     return capture, safety
 
 

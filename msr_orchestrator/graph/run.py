@@ -101,6 +101,7 @@ def _human(res: dict[str, Any]) -> str:
     )
     lines.append(_capture_text(res["capture"]))
     lines.append(_safety_text(res["safety"]))
+    lines += _recovery_lines(res.get("recovery"))
     if "fdi" in res:
         d = res["fdi"]
         if d["detected"]:
@@ -161,6 +162,19 @@ def _safety_text(s: dict[str, Any]) -> str:
         f"safety: {corridor}; closest approach {s['closest_approach_m']:.3f} m (keep-out {keep_out}); {spent}; "
         f"CAM {'triggered' if s['cam_triggered'] else 'not triggered'}"
     )
+
+
+def _recovery_lines(r: dict[str, Any] | None) -> list[str]:
+    """'recovery (switch_branch): at 1201.9 s, FDI isolated thruster 1: ...' per action of a ``recovery``."""
+    if r is None:
+        return []
+    head = f"recovery ({r['policy']})"
+    if not r["actions"]:
+        return [f"{head}: no action"]
+    lines = [f"{head}: at {a['t_s']:.1f} s, {a['reason']}" for a in r["actions"]]
+    if r["cam_time_s"] is not None:
+        lines.append(f"{head}: CAM {'completed (hold point reached)' if r['cam_completed'] else 'NOT completed'}")
+    return lines
 
 
 def _finite(x: Any) -> bool:

@@ -13,7 +13,7 @@ from msr_common.dispersions import SHAPES, drawn_dispersions
 from msr_common.scenario import Scenario
 from msr_fdi_node.evaluation import evaluate
 from msr_orchestrator.bag.reader import messages
-from msr_orchestrator.outcomes import outcomes
+from msr_orchestrator.outcomes import outcomes, recovery_outcome
 
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 
@@ -35,15 +35,19 @@ def dispersions_result(scenario: Scenario) -> dict[str, Any] | None:
 def run_result(scenario: Scenario, bag: Path) -> dict[str, Any]:
     """Final relative state, capture errors, fault truth and FDI result of the run recorded in ``bag``, the
     errors the run flew with (:func:`dispersions_result`), and its ``capture`` and ``safety``
-    (:func:`msr_orchestrator.outcomes.outcomes`, from the truth and the delivered thrust recorded)."""
-    relatives, delivered, statuses = [], [], []
-    for topic, _, msg in messages(bag, [topics.TRUTH_RELATIVE, topics.DELIVERED, topics.FDI_STATUS]):
+    (:func:`msr_orchestrator.outcomes.outcomes`, from the truth and the delivered thrust recorded); closed loop,
+    its ``recovery`` (:func:`msr_orchestrator.outcomes.recovery_outcome`, from the decisions recorded)."""
+    relatives, delivered, statuses, decisions = [], [], [], []
+    wanted = [topics.TRUTH_RELATIVE, topics.DELIVERED, topics.FDI_STATUS, topics.FDIR_COMMAND]
+    for topic, _, msg in messages(bag, wanted):
         if topic == topics.TRUTH_RELATIVE:
             relatives.append(msg)
         elif topic == topics.DELIVERED:
             delivered.append(msg.data)
-        else:
+        elif topic == topics.FDI_STATUS:
             statuses.append(msg)
+        else:
+            decisions.append(wire.fdir_decision(msg))
     if not relatives:
         raise RuntimeError(f"{bag}: no {topics.TRUTH_RELATIVE} message recorded")
     last_rel = relatives[-1]
@@ -64,16 +68,21 @@ def run_result(scenario: Scenario, bag: Path) -> dict[str, Any]:
         "final_attitude_error_deg": float(np.degrees(rotations.angle_between(q, IDENTITY))),
         "dispersions": dispersions_result(scenario),
     }
+    t_s = np.array([wire.stamp_s(m.header.stamp) for m in relatives])
+    position = np.array([wire.vec3(m.pose.pose.position) for m in relatives])
+    closed_loop = scenario.recovery.policy != "none"
     out["capture"], out["safety"] = outcomes(
         scenario,
-        np.array([wire.stamp_s(m.header.stamp) for m in relatives]),
-        np.array([wire.vec3(m.pose.pose.position) for m in relatives]),
+        t_s,
+        position,
         np.array([wire.vec3(m.twist.twist.linear) for m in relatives]),
         np.array(
             [np.degrees(rotations.angle_between(wire.quat(m.pose.pose.orientation), IDENTITY)) for m in relatives]
         ),
         np.array(delivered, dtype=float).reshape(-1, scenario.thrusters.n_physical),
+        decisions if closed_loop else None,
     )
+    out["recovery"] = recovery_outcome(scenario, decisions, t_s, position) if closed_loop else None
     if statuses:
         out["fdi"] = evaluate(wire.fdi_trace(statuses), scenario.fault).as_dict()
     return out

@@ -21,12 +21,15 @@ that step).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 from numpy.typing import NDArray
 
 from msr_common import rotations, wire
 from msr_common.columns import CommandColumns, NavColumns
 from msr_common.jit import njit
+from msr_common.samples import FdirDecision
 from msr_dynamics_node.world import APPLIED, NOT_APPLIED, PULSES_FULL, World, advance_period, apply_command, lvlh_truth
 from msr_gnc_node.gnc import COASTED, NO_ROOM, STEP_OK, Gnc, gnc_period
 from msr_gnc_node.nav_model import NAV_OK, ROW_SIZE, NavModel, raise_for_status, sample_step
@@ -203,9 +206,18 @@ def flight_loop(
 
 
 def fly_columns(
-    world: World, nav_model: NavModel, gnc: Gnc, n_steps: int, period_ns: int
+    world: World,
+    nav_model: NavModel,
+    gnc: Gnc,
+    n_steps: int,
+    period_ns: int,
+    decisions: Mapping[int, FdirDecision] | None = None,
 ) -> tuple[Array, Array, Array, Array, NavColumns, CommandColumns, Array]:
     """Fly ``n_steps`` control periods of ``period_ns`` ns with fresh objects of one run, in one compiled loop.
+
+    ``decisions`` maps a step k to the recovery's decision that acts from it (the one stamped t_{k-1}): the
+    loop stops at the start of step k, the world and the GNC take it (:meth:`World.apply_fdir`,
+    :meth:`Gnc.apply_fdir`), as their nodes do before the step's command, and the loop goes on.
 
     The objects are those :mod:`msr_orchestrator.studies.fast_path` steps, built from the scenario and not
     yet stepped; their state arrays are advanced in place (their Python-side counters are not: they are
@@ -234,7 +246,10 @@ def fly_columns(
     pulse_count = np.array([n_pulses], dtype=np.int64)
     clock = gnc.load_clock()
     k, phase = 0, NAV
+    pending = dict(decisions or {})
+    stops = [s for s in sorted(pending) if 0 < s <= n_steps]
     while True:
+        k_end = stops[0] if stops else n_steps + 1
         _, _, pulses, pulse_end, _ = world.kernel_state
         outcome, k, phase, stage_outcome, status = flight_loop(
             k, phase, t, pos, vel, angle,
@@ -243,8 +258,13 @@ def fly_columns(
             lidar, chaser, target, nav_model.lidar_error, nav_model.latency_s, nav_model.fifo, nav_model.ring,
             nav_model.last_t, xi, buffer, gnc.estimate_buffer, clock, gnc.histories, gnc.kernel_settings,
             state, delivered, delivered_fractions, pulses, pulse_end, pulse_count, world.advance_settings,
-            world.rise_error_s, world.routing[0], n_steps + 1,
+            world.rise_error_s, world.routing[0], k_end,
         )  # fmt: skip
+        if outcome == FLOWN and stops:
+            decision = pending[stops.pop(0)]
+            world.apply_fdir(decision, k=k)
+            gnc.apply_fdir(decision)
+            continue
         if outcome == FLOWN:
             return t, pos, vel, np.degrees(angle), nav, cmd, delivered_fractions
         if outcome == GNC_NO_ROOM:

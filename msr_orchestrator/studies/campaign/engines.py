@@ -44,10 +44,36 @@ def _error(err: Exception) -> str:
     return f"{type(err).__name__}: {err}".replace("\n", " ")[:500]
 
 
+def flight_cells(flight: Flight) -> dict[str, Any]:
+    """A flight's outcome columns (:data:`~msr_orchestrator.studies.campaign.runner.OUTCOME_COLUMNS`): its
+    capture and safety (:meth:`Flight.outcomes`) and, closed loop, the recovery's first action and its CAM."""
+    capture, safety = flight.outcomes()
+    recovery = flight.recovery()
+    first = recovery["actions"][0] if recovery and recovery["actions"] else None
+    return {
+        "captured": capture["achieved"],
+        "capture_time_lost_s": safety["time_lost_s"],
+        "corridor_left": safety["corridor_left"],
+        "corridor_excess_max_deg": safety["corridor_excess_max_deg"],
+        "closest_approach_m": safety["closest_approach_m"],
+        "keep_out_violated": safety["keep_out_violated"],
+        "cam_triggered": safety["cam_triggered"],
+        "cam_completed": bool(recovery and recovery["cam_completed"]),
+        "delta_v_mps": safety["delta_v_mps"],
+        "recovery_action": "" if first is None else first["action"],
+        "recovery_time_s": None if first is None else first["t_s"],
+        "recovery_thruster": None if first is None else first["isolated_thruster"],
+    }
+
+
 def _scheme_row(flight: Flight, name: str) -> dict[str, Any]:
-    """The results of scheme ``name`` replayed on ``flight``: its FdiResult and the sweep's maxima."""
+    """The results of scheme ``name`` on ``flight``: its FdiResult and the sweep's maxima. Open loop the scheme is
+    replayed on the flight; a closed-loop flight is its scheme's own (its statuses steered it)."""
     scenario, fault = flight.scenario, flight.scenario.fault
-    trace = replay_fdi(flight, scheme_from_scenario(with_scheme(scenario, name))).trace
+    if flight.steering is not None:
+        trace = flight.steering
+    else:
+        trace = replay_fdi(flight, scheme_from_scenario(with_scheme(scenario, name))).trace
     return {
         **evaluate(trace, fault).as_dict(),
         "max_fault_norm": max_active_norm(trace, fault),
@@ -57,10 +83,13 @@ def _scheme_row(flight: Flight, name: str) -> dict[str, Any]:
 
 
 def execute(base: Path, run: RunSpec) -> list[dict[str, Any]]:
-    """One run, in a worker process: flown once, every scheme of ``run`` replayed on that flight (the FDI does
-    not act on it), one results.csv row per scheme; never raises (a failure is a row with its error).
+    """One run, in a worker process, one results.csv row per scheme; never raises (a failure is a row with its
+    error). Open loop (no recovery) it is flown once and every scheme of ``run`` replayed on that flight (the FDI
+    does not act on it); closed loop each scheme flies its own flight, steered by its diagnosis
+    (:func:`~msr_orchestrator.studies.fast_path.fly_closed_loop`). Every row carries its flight's outcome
+    (:func:`flight_cells`).
 
-    ``wall_s`` of a row is the flight's wall time plus its scheme's replay, what the row would cost alone. A
+    ``wall_s`` of a row is its flight's wall time plus its scheme's replay, what the row would cost alone. A
     dispersed run's rows carry the errors it flew (``drawn.*``, :func:`~msr_common.dispersions.drawn_columns`).
     """
     head: dict[str, Any] = {
@@ -78,7 +107,8 @@ def execute(base: Path, run: RunSpec) -> list[dict[str, Any]]:
     try:
         scenario = load_scenario(base, overrides=list(run.overrides), seed=run.seed)
         head.update(drawn_columns(drawn_dispersions(scenario)))
-        flight = fly(scenario)
+        closed_loop = scenario.recovery.policy != "none"
+        shared = None if closed_loop else fly(scenario)
     except Exception as err:  # a failed run is data, not the end of the campaign
         traceback.print_exc(file=sys.stderr)
         wall = round(time.monotonic() - t0, 3)
@@ -87,19 +117,20 @@ def execute(base: Path, run: RunSpec) -> list[dict[str, Any]]:
             for name in run.schemes or ("",)
         ]
     fly_s = time.monotonic() - t0
-    impulse = commanded_impulse_ns(
-        flight.command.t_s, flight.command.on_times_s, scenario.fault, scenario.thrusters.thrust_n
-    )
     rows = []
     for name in run.schemes or (scenario.fdi.scheme,):
         t1 = time.monotonic()
-        row = {**head, "scheme": name, "sim_s": scenario.time.duration_s, "deficit_impulse_ns": impulse}
+        row = {**head, "scheme": name, "sim_s": scenario.time.duration_s}
         try:
-            row.update(_scheme_row(flight, name), status="ok", error="")
+            flight = shared if shared is not None else fly(with_scheme(scenario, name))
+            row["deficit_impulse_ns"] = commanded_impulse_ns(
+                flight.command.t_s, flight.command.on_times_s, scenario.fault, scenario.thrusters.thrust_n
+            )
+            row.update(_scheme_row(flight, name), **flight_cells(flight), status="ok", error="")
         except Exception as err:  # one scheme failing leaves the others' rows
             row.update(status="failed", error=_error(err))
             traceback.print_exc(file=sys.stderr)
-        row["wall_s"] = round(fly_s + time.monotonic() - t1, 3)
+        row["wall_s"] = round((fly_s if shared is not None else 0.0) + time.monotonic() - t1, 3)
         rows.append(row)
     return rows
 

@@ -82,7 +82,27 @@ DRAWN_COLUMNS = list(drawn_columns(draw(Dispersions(), seed=0, control_period_s=
 """The errors a dispersed run flew, ``drawn.<parameter>[.<thruster>][.<axis>]``
 (:func:`msr_common.dispersions.drawn_columns`); the names of every draw, here of a scenario that disperses
 nothing."""
-COLUMNS = [*BASE_COLUMNS[:2], "variant", *BASE_COLUMNS[2:], *DRAWN_COLUMNS]
+OUTCOME_COLUMNS = [
+    "captured",
+    "capture_time_lost_s",
+    "corridor_left",
+    "corridor_excess_max_deg",
+    "closest_approach_m",
+    "keep_out_violated",
+    "cam_triggered",
+    "cam_completed",
+    "delta_v_mps",
+    "recovery_action",
+    "recovery_time_s",
+    "recovery_thruster",
+]
+"""Each row's flight, as ``result.json`` gives it (:func:`~msr_orchestrator.studies.campaign.engines.flight_cells`):
+the capture and the time lost, the corridor, the closest approach and the keep-out sphere, the CAM and whether it
+reached its hold point, the Δv spent, and, closed loop, the recovery's first action, its stamp (s) and the
+thruster it answered (empty open loop)."""
+DISPERSION_COLUMNS = [*BASE_COLUMNS[:2], "variant", *BASE_COLUMNS[2:], *DRAWN_COLUMNS]
+"""The columns of results.csv before the outcome columns (a table with these still resumes, without them)."""
+COLUMNS = [*DISPERSION_COLUMNS, *OUTCOME_COLUMNS]
 """One row per run and scheme (:class:`msr_fdi_node.evaluation.FdiResult` gives the FDI cells).
 ``max_fault_free_norm`` / ``max_fault_free_statistic`` (armed, before the onset) and ``max_fault_norm`` /
 ``max_fault_statistic`` (armed, while the fault is active), with ``threshold`` (J_T) and
@@ -182,6 +202,8 @@ def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local"
                 f"{results}: written before variants and dispersions (no variant and drawn.* columns), which this "
                 "spec has; choose another --out"
             )
+        elif header == DISPERSION_COLUMNS:
+            columns = DISPERSION_COLUMNS  # a table begun before the outcome columns goes on without them
         elif header != COLUMNS:
             raise CampaignError(
                 f"{results}: written by another version of msr-campaign (columns differ); choose another --out"
