@@ -83,15 +83,17 @@ class DynamicsNode(TimeOwnerNode):
                 self._publish_step()
             return
         while self._step_inputs_here():
-            if self.k == self.n_steps:
-                self.finished = True
-                return
-            if self.due_in(wire.to_s((self.k + 1) * self.period_ns)) > 0:
+            last = self.k == self.n_steps
+            if not last and self.due_in(wire.to_s((self.k + 1) * self.period_ns)) > 0:
                 return
             t_ns = self.k * self.period_ns
             if self.closed_loop and self.k > 0:
                 self.world.apply_fdir(self.decisions.pop(t_ns - self.period_ns))
+            # every step's, the last one's too: a replay plays a bag up to the last step all its topics reach
             self.pub_valves.publish(wire.fill_valve_state(ValveState(), self.world.valve_open, self.world.branch, t_ns))
+            if last:
+                self.finished = True
+                return
             self.world.apply(cdr.decode_command(self.commands.pop(t_ns)))
             self.world.advance()
             self.k += 1

@@ -6,7 +6,8 @@ electronics act on the decision stamped t_k from the next control period, t_k + 
 
 Rules, in the order they are tried at each sample:
 
-1. **Reconfiguration**, once: at the first status whose isolation is confirmed (the confirmation window of
+1. **Reconfiguration**, once, in any mode (a CAM flown on a stuck-open thruster would fight it): at the first
+   status whose isolation is confirmed (the confirmation window of
    eq. 34 met for a thruster 1..8), plus ``recovery.added_latency_s``, the valve(s) feeding the isolated
    thruster are commanded closed. ``switch_branch`` then switches the 8 thruster channels to branch B
    (thrusters 9..16, every channel available); ``close_valve`` stays on branch A and takes the channels of
@@ -163,7 +164,7 @@ class Recovery:
         if self._confirmed_k is None and confirmed and 1 <= isolated_thruster <= N_THRUSTERS:
             self._confirmed_k, self._confirmed_thruster = k, int(isolated_thruster)
         if (
-            self._mode == MODE_NOMINAL
+            self._isolated == 0
             and self._confirmed_k is not None
             and k >= self._confirmed_k + c.added_latency_steps
         ):
@@ -190,7 +191,7 @@ class Recovery:
         closing = [v for v, feeds in enumerate(c.valve_feeds) if thruster in feeds]
         self._closed[closing] = True
         self._isolated = thruster
-        self._mode = MODE_RECONFIGURED
+        self._mode = max(self._mode, MODE_RECONFIGURED)
         valves = ", ".join(str(v + 1) for v in closing)
         cause = f"FDI isolated thruster {thruster}: valve {valves} closed"
         if c.policy == "switch_branch":

@@ -579,7 +579,8 @@ class Gnc:
         if self.recovery is None:
             raise ValueError("this GNC was built without the scenario's recovery section: it cannot fly a CAM")
         cam = self.recovery.cam
-        if self.translation.initialized:
+        # the clock, not translation.initialized: the compiled flight loop updates the arrays only
+        if self.clock[_TRANSLATION_PERIOD] != EMPTY_PERIOD:
             start = self.translation.state[:3].copy()
         else:
             start = self.guidance.reference(t_s)[0]

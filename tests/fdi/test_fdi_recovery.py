@@ -133,3 +133,13 @@ def test_a_policy_that_does_not_act_has_no_settings() -> None:
         RecoverySettings.of(load_scenario(SCENARIOS / "stuck_open.yaml"))
     with pytest.raises(ScenarioError, match=r"recovery\.policy=switch_branch needs a branch to switch to"):
         load_scenario(SCENARIOS / "stuck_open.yaml", ["recovery.policy=switch_branch"])
+
+
+def test_an_isolation_confirmed_during_a_cam_still_reconfigures() -> None:
+    rec = recovery()
+    outside = np.array([2.0, -1.0, 0.0])
+    first = rec.step(1200.0, 0, False, True, outside)
+    assert first.action == ACTION_CAM and first.branch == BRANCH_A
+    later = rec.step(1200.1, 3, True, True, outside)
+    assert later.action == ACTION_SWITCH_BRANCH and later.mode == MODE_CAM and later.branch == BRANCH_B
+    assert np.flatnonzero(later.valve_closed).tolist() == [2]
