@@ -163,11 +163,7 @@ class Recovery:
         action, reason = ACTION_NONE, ""
         if self._confirmed_k is None and confirmed and 1 <= isolated_thruster <= N_THRUSTERS:
             self._confirmed_k, self._confirmed_thruster = k, int(isolated_thruster)
-        if (
-            self._isolated == 0
-            and self._confirmed_k is not None
-            and k >= self._confirmed_k + c.added_latency_steps
-        ):
+        if self._isolated == 0 and self._confirmed_k is not None and k >= self._confirmed_k + c.added_latency_steps:
             action, reason = self._reconfigure(self._confirmed_thruster)
         if self._mode != MODE_CAM and nav_valid:
             why = self._capture_lost(t_s, -np.asarray(lidar_position_m, dtype=float))
