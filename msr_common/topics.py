@@ -99,7 +99,7 @@ TOPICS: tuple[Topic, ...] = (
         NAV_SOLUTION,
         "msr_interfaces/msg/NavSolution",
         NAV,
-        (GNC, FDI),
+        (GNC, FDI, FDIR),
         "10 Hz",
         "LIDAR position y_m and quaternion estimates, with latency",
     ),
