@@ -5,9 +5,11 @@ Joins the graph's ROS domain (``--domain-id``, or the one domain a running ``msr
 detection flag and which test declared, the isolated thruster, the scheme's sequential statistic
 against its threshold (a log-scale sparkline), its estimated fault kind, magnitude and onset and its
 per-thruster hypothesis scores (when the scheme has them), sim time, the real-time factor and the
-fault truth. Its subscriptions are best effort with a short history, so they can never hold back
-the graph's reliable publishers. ``--once`` prints one frame a second after the first FDI status (or the
-first one detected / confirmed, ``--wait-for``) and exits; ``--save`` writes the last frame as SVG or PNG.
+fault truth; on a closed-loop graph (``/msr/fdir/command`` heard), the recovery's mode, the branch the
+thruster channels drive, the closed valves and its last action with its reason. Its subscriptions
+are best effort with a short history, so they can never hold back the graph's reliable publishers.
+``--once`` prints one frame a second after the first FDI status (or the first one detected /
+confirmed, ``--wait-for``) and exits; ``--save`` writes the last frame as SVG or PNG.
 
 Exit codes: 0 success, 1 ``--once`` saw no such status within ``--duration``, 2 bad arguments,
 130, 143 and 129 on SIGINT, SIGTERM and SIGHUP.
@@ -29,11 +31,12 @@ from rich.live import Live
 from rosgraph_msgs.msg import Clock
 
 from msr_common import cli_args, topics, wire
-from msr_common.samples import FdiSample
+from msr_common.samples import ACTION_NONE, BRANCH_B, FdirDecision, FdiSample
 from msr_fdi_node.validity import Validity
-from msr_interfaces.msg import FaultTruth, FdiStatus, NavSolution
+from msr_interfaces.msg import FaultTruth, FdirCommand, FdiStatus, NavSolution
 from msr_orchestrator.live.view_session import StopSignal, UsageError, add_domain_argument, resolve_domain, ros_session
-from msr_orchestrator.live.view_state import FaultView, StatusView, ViewState, render, save_frame
+from msr_orchestrator.live.view_state import FaultView, RecoveryView, StatusView, ViewState, render, save_frame
+from msr_orchestrator.outcomes import ACTION_NAMES, MODE_NAMES
 from msr_ros import qos
 
 MAX_DOMAIN_ID = 232
@@ -98,6 +101,21 @@ def fault_view(msg: FaultTruth) -> FaultView:
     )
 
 
+def recovery_view(d: FdirDecision) -> RecoveryView:
+    """The view of one recovery decision (``wire.fdir_decision`` of an ``FdirCommand``), named as
+    ``result.json``'s ``recovery`` names them."""
+    return RecoveryView(
+        t_s=d.t_s,
+        mode=MODE_NAMES.get(d.mode, f"unknown mode {d.mode}"),
+        action="none" if d.action == ACTION_NONE else ACTION_NAMES.get(d.action, f"unknown action {d.action}"),
+        branch="B" if d.branch == BRANCH_B else "A",
+        channels_available=int(d.channel_available.sum()),
+        valves_closed=tuple(int(v) + 1 for v in d.valve_closed.nonzero()[0]),
+        isolated_thruster=d.isolated_thruster,
+        reason=d.reason,
+    )
+
+
 class DashboardNode(Node):
     """Feeds a :class:`ViewState` from the graph's topics (wall times from ``time.monotonic``).
 
@@ -115,6 +133,7 @@ class DashboardNode(Node):
         )
         self.create_subscription(FdiStatus, topics.FDI_STATUS, self._on_status, qos.VIEW)
         self.create_subscription(FaultTruth, topics.FAULT_TRUTH, self._on_fault, qos.VIEW)
+        self.create_subscription(FdirCommand, topics.FDIR_COMMAND, self._on_recovery, qos.VIEW)
 
     def _on_clock(self, msg: Clock) -> None:
         self.state.on_clock(wire.stamp_ns(msg.clock), time.monotonic())
@@ -136,6 +155,9 @@ class DashboardNode(Node):
 
     def _on_fault(self, msg: FaultTruth) -> None:
         self.state.on_fault(fault_view(msg))
+
+    def _on_recovery(self, msg: FdirCommand) -> None:
+        self.state.on_recovery(recovery_view(wire.fdir_decision(msg)))
 
 
 def spark_columns_for(width: int) -> int:

@@ -13,7 +13,8 @@ as the dashboard reads it (the names of ``detected_by`` and ``fault_kind``, the 
 is, both tests' values over their thresholds, NaN as null) next to the last fault truth heard, so a
 Foxglove panel can show the scheme's estimate in words. ``--layout FILE.json`` writes a Foxglove
 layout of the FDI (both tests against their thresholds, which test declared, the estimate, the
-per-thruster scores) and exits, without joining any domain.
+per-thruster scores, and on a closed-loop graph the recovery's mode, action and branch from
+``/msr/fdir/command``) and exits, without joining any domain.
 
 Exit codes: 0, 1 the server cannot start (e.g. port in use), 2 bad arguments (any host but
 127.0.0.1 included), 130, 143 and 129 on SIGINT, SIGTERM and SIGHUP.
@@ -169,7 +170,7 @@ def build_layout() -> fl.Layout:
     (declaring at 1) from :data:`SCHEME_TOPIC`, where an LLR of thousands of h and a ‖r‖ of a few
     J_T share one axis; the raw values against their thresholds have a plot each.
     """
-    status, scheme = topics.FDI_STATUS, SCHEME_TOPIC
+    status, scheme, fdir = topics.FDI_STATUS, SCHEME_TOPIC, topics.FDIR_COMMAND
     tests = fl.SplitContainer(
         direction="column",
         items=[
@@ -206,13 +207,16 @@ def build_layout() -> fl.Layout:
         ],
     )
     decisions = fl.StateTransitionsPanel(
-        title="which test declared, estimated kind, isolated thruster",
+        title="which test declared, estimated kind, isolated thruster; the recovery (closed loop)",
         config=fl.StateTransitionsConfig(
             paths=[
                 fl.StateTransitionsSeries(value=f"{scheme}.detected_by", label="declared by"),
                 fl.StateTransitionsSeries(value=f"{scheme}.fault_kind", label="estimated kind"),
                 fl.StateTransitionsSeries(value=f"{scheme}.truth_kind", label="injected kind"),
                 fl.StateTransitionsSeries(value=f"{status}.isolated_thruster", label="isolated thruster"),
+                # FdirCommand's codes: mode 0 nominal, 1 reconfigured, 2 CAM; branch 0 A, 1 B
+                fl.StateTransitionsSeries(value=f"{fdir}.mode", label="recovery mode"),
+                fl.StateTransitionsSeries(value=f"{fdir}.branch", label="thruster branch"),
             ],
             is_synced=True,
         ),

@@ -166,6 +166,32 @@ class StatusView:
 
 
 @dataclass(frozen=True)
+class RecoveryView:
+    """One decision of the recovery (fields of msr_interfaces/FdirCommand), as shown."""
+
+    t_s: float
+    """Stamp of the FDI status it answers, sim s."""
+    mode: str
+    """``nominal``, ``reconfigured`` or ``cam`` (``result.json``'s names)."""
+    action: str
+    """``none`` or the action decided at this sample: ``switch_branch``, ``close_valve`` or ``cam``."""
+    branch: str
+    """``A`` (thrusters 1..8) or ``B`` (9..16): the branch the 8 channels drive."""
+    channels_available: int
+    """Channels of the 8 thruster management may allocate to."""
+    valves_closed: tuple[int, ...]
+    """Valves commanded closed, numbers 1..."""
+    isolated_thruster: int = 0
+    """The thruster the reconfiguration answers, 1..8; 0 before any."""
+    reason: str = ""
+    """The rule that decided at this sample, in words; empty when none did."""
+
+
+MODE_STYLES = {"nominal": "green", "reconfigured": "bold yellow", "cam": "bold red"}
+"""How the recovery's mode is coloured: nominal is well, a reconfiguration a warning, a CAM an abort."""
+
+
+@dataclass(frozen=True)
 class FaultView:
     """The injected fault's truth (fields of msr_interfaces/FaultTruth)."""
 
@@ -218,6 +244,11 @@ class ViewState:
         """Sim time of the first status with the detection flag set, when the one before it was seen unset."""
         self._seen_undetected = False
         self.fault: FaultView | None = None
+        self.recovery: RecoveryView | None = None
+        """The recovery's last decision; None open loop (no /msr/fdir/command heard)."""
+        self.last_action: RecoveryView | None = None
+        """The recovery's last decision that acted (its action is not ``none``)."""
+        self.decisions = 0
 
     def on_clock(self, sim_ns: int, wall_s: float) -> None:
         """/clock: sim time ``sim_ns`` (ns) received at wall time ``wall_s`` (s)."""
@@ -267,6 +298,13 @@ class ViewState:
 
     def on_fault(self, fault: FaultView) -> None:
         self.fault = fault
+
+    def on_recovery(self, decision: RecoveryView) -> None:
+        """/msr/fdir/command: the recovery's decision after one FDI status."""
+        self.decisions += 1
+        self.recovery = decision
+        if decision.action != "none":
+            self.last_action = decision
 
 
 def _scale(value: float, threshold: float, log_decades: float | None) -> float:
@@ -335,6 +373,27 @@ def _declared_by_cell(s: StatusView) -> Text:
     if not s.detected_by:
         return Text("—", style="grey50")
     return Text(DECLARED_BY_SHORT.get(s.detected_by, detected_by_name(s.detected_by)), style="bold red")
+
+
+def _branch_cell(r: RecoveryView) -> Text:
+    """The branch the channels drive, with its thrusters; yellow once switched to B."""
+    return Text(
+        f"{r.branch} (T1–T8)" if r.branch == "A" else f"{r.branch} (T9–T16)",
+        style="" if r.branch == "A" else "bold yellow",
+    )
+
+
+def _last_action_line(d: RecoveryView | None) -> Text:
+    """The recovery's last action, its time, the thruster it answers and its reason; it wraps, being long."""
+    if d is None:
+        return Text("recovery: no action yet", style="green")
+    line = Text("last action ", style="bold cyan")
+    line.append(f"{d.action} at {d.t_s:.1f} s", style=MODE_STYLES.get(d.mode, "bold"))
+    if d.isolated_thruster:
+        line.append(f" (thruster {d.isolated_thruster})")
+    if d.reason:
+        line.append(f": {d.reason}")
+    return line
 
 
 def _statistic_spark(state: ViewState, threshold: float, spark_columns: int) -> list[RenderableType]:
@@ -450,7 +509,20 @@ def render(state: ViewState, wall_s: float, spark_columns: int = 60) -> Renderab
             truth.append("ACTIVE" if f.active else "inactive", style="bold red" if f.active else "green")
         grid.add_row("fault truth", truth, "", "")
 
+    r = state.recovery
+    if r is not None:
+        grid.add_row("recovery", Text(r.mode, style=MODE_STYLES.get(r.mode, "")), "branch", _branch_cell(r))
+        closed = ", ".join(map(str, r.valves_closed))
+        grid.add_row(
+            "valves closed",
+            Text(closed or "none", style="bold" if closed else "green"),
+            "channels",
+            f"{r.channels_available} of 8",  # narrow: the frame keeps its 100 columns
+        )
+
     parts: list[RenderableType] = [grid]
+    if r is not None:
+        parts.append(_last_action_line(state.last_action))
     if s is not None:
         if s.threshold_m > 0:  # False for NaN too: a scheme without the threshold test (32) has no J_T
             rows = spark_rows(state.history.columns(spark_columns), s.threshold_m)
@@ -469,7 +541,9 @@ def render(state: ViewState, wall_s: float, spark_columns: int = 60) -> Renderab
             parts += _statistic_spark(state, s.statistic_threshold, spark_columns)
         if s.has_scores or s.has_sequential_test:
             parts += [Text(""), Text("hypothesis scores per thruster", style="bold cyan"), score_table(s)]
-    footer = f"{state.clocks} /clock, {state.statuses} FDI statuses received"
+    footer = f"{state.clocks} /clock, {state.statuses} FDI statuses" + (
+        f", {state.decisions} recovery decisions received" if state.decisions else " received"
+    )
     return Panel(
         Group(*parts),
         title=f"[bold]MSR rendezvous FDI[/bold] · ROS domain {state.domain_id}",

@@ -12,6 +12,15 @@ Beside the paper's test, what the run's FDI scheme computes (its sequential stat
 threshold, which test declared, its estimated fault kind, magnitude and onset, its per-thruster scores)
 has a figure of its own, ``scheme.png``, and rows of the summary, with the estimate set against the
 recorded fault truth; a paper-only scheme, which computes none of it, gets one row saying so.
+
+A closed-loop run (``recovery.policy`` other than ``none``) records the recovery's decisions
+(``/msr/fdir/command``) and the latch valves and branch as flown (``/msr/thrusters/valves``): the
+trajectory marks the recovery's actions on the path, the thruster figure shows which branch fires and
+when valves closed, and the summary has a *Recovery* section, ``result.json``'s ``recovery``
+(:func:`msr_orchestrator.outcomes.recovery_outcome` on the recorded decisions and truth). With the
+scenario, the trajectory also draws the mission's approach corridor, capture box and keep-out sphere.
+An open-loop bag, or one recorded before the recovery existed, has none of those topics and is
+reported as before.
 """
 
 from __future__ import annotations
@@ -20,22 +29,33 @@ import json
 import math
 import sys
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 from matplotlib.axes import Axes
+from matplotlib.patches import Circle, Polygon
 from numpy.typing import NDArray
 from pydantic import ValidationError
 
 from msr_common import rotations, topics, wire
 from msr_common.dispersions import AXES, drawn_dispersions
-from msr_common.samples import FdiTrace
+from msr_common.samples import (
+    ACTION_CAM,
+    ACTION_CLOSE_VALVE,
+    ACTION_NONE,
+    ACTION_SWITCH_BRANCH,
+    BRANCH_B,
+    FdirDecision,
+    FdiTrace,
+)
 from msr_common.scenario import DrawnDispersions, Fault, FaultType, Scenario, ScenarioError, load_scenario
 from msr_fdi_node.evaluation import FdiResult, evaluate, max_active_norm, max_active_statistic
+from msr_gnc_node.guidance import ApproachGuidance
 from msr_orchestrator.bag.reader import BagError, PartialBagWarning, custom_data, messages
+from msr_orchestrator.outcomes import ACTION_NAMES, recovery_outcome
 from msr_orchestrator.report import ReportError
 from msr_orchestrator.report.figures import (
     CONFIRMATION_COLOR,
@@ -63,6 +83,8 @@ REPORT_TOPICS = [
     topics.THRUSTER_COMMAND,
     topics.WRENCH_COMMAND,
     topics.FDI_STATUS,
+    topics.FDIR_COMMAND,
+    topics.VALVE_STATE,
 ]
 
 
@@ -86,7 +108,8 @@ class BagData:
     """(K_cmd, 8) commanded open rates u_thr,i in [0, 1]."""
     delivered_t: Array
     delivered: Array
-    """(K_del, 8) mean thrust fraction delivered over the period ending at ``delivered_t``."""
+    """(K_del, n_physical) mean thrust fraction each thruster delivered over the period ending at ``delivered_t``:
+    branch A's thrusters 1..8, then branch B's 9..16 when the chaser carries it."""
     wrench_t: Array
     force_n: Array
     """(K_wrench, 3) force asked by the controller, body frame, N."""
@@ -99,6 +122,18 @@ class BagData:
     """(K_nav_valid, 3) NAV attitude (conj(Q_tgt) ⊗ Q_chs) against the truth, small-angle vector, body, deg."""
     dispersions: DrawnDispersions | None = None
     """The errors flown, from the bag's ``msr.dispersions``; None for an undispersed run or a bag without them."""
+    decisions: list[FdirDecision] = field(default_factory=list)
+    """The recovery's decisions (``/msr/fdir/command``), one per FDI status at its stamp; empty open loop."""
+    valve_t: Array = field(default_factory=lambda: np.zeros(0))
+    valve_open: NDArray[np.bool_] = field(default_factory=lambda: np.zeros((0, 0), dtype=np.bool_))
+    """(K_valve, n_valves) whether each latch valve lets propellant through at ``valve_t`` (the world's truth)."""
+    valve_branch: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """(K_valve,) the branch the thruster channels drive over the period from ``valve_t`` (0: A, 1: B)."""
+
+    @property
+    def closed_loop(self) -> bool:
+        """Whether the bag records a recovery acting on the FDI (its decisions)."""
+        return bool(self.decisions)
 
 
 def _fault(msg: Any, bag: Path) -> Fault | None:
@@ -172,6 +207,10 @@ def read_bag(bag: Path) -> BagData:
     def stack(items: list[Any], width: int) -> Array:
         return np.array(items, dtype=float).reshape(-1, width)
 
+    # 8 thrusters, or 16 with branch B: every message of a run has the same length
+    n_physical = len(dlv[0][1].data) if dlv else 8
+    valves = rows[topics.VALVE_STATE]
+
     return BagData(
         bag=bag,
         messages=sum(len(v) for v in rows.values()),
@@ -183,7 +222,7 @@ def read_bag(bag: Path) -> BagData:
         command_t=times(cmd),
         open_rates=stack([list(m.open_rates) for _, m in cmd], 8),
         delivered_t=times(dlv),
-        delivered=stack([list(m.data) for _, m in dlv], 8),
+        delivered=stack([list(m.data) for _, m in dlv], n_physical),
         wrench_t=times(wr),
         force_n=stack([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z] for _, m in wr], 3),
         torque_nm=stack([[m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z] for _, m in wr], 3),
@@ -191,6 +230,10 @@ def read_bag(bag: Path) -> BagData:
         nav_position_error_m=stack(nav_dp, 3),
         nav_attitude_error_deg=stack(nav_dq, 3),
         dispersions=drawn,
+        decisions=[wire.fdir_decision(m) for _, m in rows[topics.FDIR_COMMAND]],
+        valve_t=times(valves),
+        valve_open=np.array([list(m.open) for _, m in valves], dtype=np.bool_) if valves else np.zeros((0, 0), bool),
+        valve_branch=np.array([m.branch for _, m in valves], dtype=np.int64),
     )
 
 
@@ -506,34 +549,147 @@ def scheme_figure(data: BagData, ev: Events, path: Path) -> Path:
     return save(fig, path)
 
 
+ACTION_STYLES = {
+    ACTION_SWITCH_BRANCH: ("D", "tab:purple"),
+    ACTION_CLOSE_VALVE: ("s", "tab:brown"),
+    ACTION_CAM: ("^", "tab:red"),
+}
+"""Marker and colour of each recovery action on the figures."""
+
+
+def recovery_actions(data: BagData) -> list[FdirDecision]:
+    """The decisions that acted (switch_branch, close_valve, CAM), in time order."""
+    return [d for d in data.decisions if d.action != ACTION_NONE]
+
+
+def corridor_section(axis: Array, half_angle_deg: float, plane: tuple[int, int]) -> tuple[float, float] | None:
+    """Where the corridor cone meets a coordinate plane through its apex (the target): the polar angles, rad, of
+    the two generators bounding it in that plane, or None when the plane meets the cone at its apex only.
+
+    ``axis`` (3,) is the cone's unit axis (LVLH), ``plane`` the indices (i, j) of the plane's two LVLH axes; the
+    angles are measured from axis i towards axis j. A unit direction u of the plane is inside the cone when
+    u · axis >= cos(half-angle); with a_p the axis's part in the plane, of norm ρ at polar angle φ0, that is
+    ρ cos(φ - φ0) >= cos(half-angle): the section spans φ0 ± arccos(cos(half-angle) / ρ) (the half-angle
+    itself when the axis lies in the plane, as on a V-bar approach).
+    """
+    a_i, a_j = float(axis[plane[0]]), float(axis[plane[1]])
+    rho = math.hypot(a_i, a_j)
+    cos_half = math.cos(math.radians(half_angle_deg))
+    if rho <= cos_half:
+        return None
+    phi0, spread = math.atan2(a_j, a_i), math.acos(cos_half / rho)
+    return phi0 - spread, phi0 + spread
+
+
+def _draw_mission(ax: Axes, scenario: Scenario, plane: tuple[int, int], reach_m: float) -> None:
+    """The corridor's section out to ``reach_m`` (shaded), the capture box and the keep-out sphere in one panel."""
+    mission = scenario.mission
+    guidance = ApproachGuidance.of(scenario.guidance, np.array(scenario.chaser.initial.position_lvlh_m))
+    section = corridor_section(-guidance.axis, mission.corridor_half_angle_deg, plane)
+    label = f"corridor, {mission.corridor_half_angle_deg:g} deg half-angle"
+    if section is not None:
+        phi = np.linspace(*section, 25)
+        edge = np.column_stack([np.cos(phi), np.sin(phi)]) * reach_m
+        ax.add_patch(Polygon(np.vstack([[0.0, 0.0], edge]), color="tab:green", alpha=0.12, lw=0, label=label))
+        for k in (0, -1):
+            ax.plot([0.0, edge[k, 0]], [0.0, edge[k, 1]], color="tab:green", lw=0.8, ls="--")
+    # the box in the plane: its axial extent along the approach line's part in it, the lateral one across it
+    along = np.array([guidance.axis[plane[0]], guidance.axis[plane[1]]])
+    if np.linalg.norm(along) > 0:
+        along /= np.linalg.norm(along)
+        across = np.array([-along[1], along[0]])
+        centre = np.array([guidance.capture_position[plane[0]], guidance.capture_position[plane[1]]])
+        a, b = mission.capture_axial_tolerance_m * along, mission.capture_lateral_tolerance_m * across
+        corners = [centre + a + b, centre + a - b, centre - a - b, centre - a + b]
+        ax.add_patch(Polygon(corners, fill=False, ec="tab:green", lw=1.2, label="capture box"))
+    if mission.keep_out_radius_m > 0:
+        ax.add_patch(
+            Circle((0.0, 0.0), mission.keep_out_radius_m, fill=False, ec="black", ls=":", lw=1.0, label="keep-out")
+        )
+
+
+def _truth_index(data: BagData, t_s: float) -> int:
+    """The truth sample at the instant ``t_s`` (s) of a decision's stamp (the last one for a later instant)."""
+    return min(int(np.searchsorted(data.truth_t, t_s - 1e-9)), data.truth_t.size - 1)
+
+
+def _mark_actions(ax: Axes, data: BagData, axis: int | None, label: bool) -> None:
+    """The recovery's actions: on the path at the truth of their stamp (axis: the panel's second LVLH axis),
+    or as vertical lines at their time (axis None)."""
+    for d in recovery_actions(data):
+        marker, color = ACTION_STYLES[d.action]
+        text = f"{ACTION_NAMES[d.action]} {d.t_s:.1f} s"
+        if axis is None:
+            ax.axvline(d.t_s, color=color, ls="-.", lw=1.0, label=text if label else None)
+            continue
+        i = _truth_index(data, d.t_s)
+        x, y = data.position_m[i, 0], data.position_m[i, axis]
+        ax.plot(x, y, marker, color=color, ms=8, mec="black", mew=0.6, label=text if label else None)
+        ax.annotate(text, (x, y), xytext=(6, 6), textcoords="offset points", fontsize=7.5, color=color)
+
+
+def _plan_view(
+    ax: Axes, data: BagData, scenario: Scenario | None, active: NDArray[np.bool_], axis: int, reach_m: float
+) -> None:
+    """One projection of the approach (x against LVLH ``axis``): mission geometry, path, and the recovery's actions."""
+    p = data.position_m
+    if scenario is not None:
+        _draw_mission(ax, scenario, (0, axis), reach_m)
+    ax.plot(p[:, 0], p[:, axis], color="tab:blue", lw=1.2, label="chaser (truth)")
+    if active.any():
+        ax.plot(p[active, 0], p[active, axis], color=ONSET_COLOR, lw=2.0, label="fault active")
+    ax.plot(p[0, 0], p[0, axis], "o", color="tab:blue", ms=6, label="start")
+    ax.plot(0.0, 0.0, "X", color="black", ms=8, label="target")
+    if scenario is not None:
+        capture = scenario.guidance.capture_position_lvlh_m
+        ax.plot(capture[0], capture[axis], "*", color="tab:green", ms=11, label="capture point")
+    _mark_actions(ax, data, axis, label=True)
+
+
 def trajectory_figure(data: BagData, ev: Events, scenario: Scenario | None, path: Path) -> Path:
-    """The approach in target LVLH: x-z and x-y views, and the range to the target against time."""
+    """The approach in target LVLH: x-z and x-y views to scale with the mission's corridor, capture box and
+    keep-out sphere (from the scenario; an inset shows them near the target) and the recovery's actions, and
+    the range to the target against time."""
     fig = new_figure(7.5)
     grid = fig.subplot_mosaic([["xz", "xy"], ["range", "range"]], height_ratios=[1.2, 1.0])
     p, t = data.position_m, data.truth_t
     active = np.zeros(t.shape, dtype=bool) if ev.onset_s is None else (t >= ev.onset_s) & (t < ev.end_s)
     capture = None if scenario is None else scenario.guidance.capture_position_lvlh_m
+    reach = 1.1 * float(np.linalg.norm(p, axis=1).max())
     for key, axis, name in (("xz", 2, "z, R-bar (m)"), ("xy", 1, "y, -H-bar (m)")):
         ax = grid[key]
-        ax.plot(p[:, 0], p[:, axis], color="tab:blue", lw=1.2, label="chaser (truth)")
-        if active.any():
-            ax.plot(p[active, 0], p[active, axis], color=ONSET_COLOR, lw=2.0, label="fault active")
-        ax.plot(p[0, 0], p[0, axis], "o", color="tab:blue", ms=6, label="start")
-        ax.plot(0.0, 0.0, "X", color="black", ms=8, label="target")
-        if capture is not None:
-            ax.plot(capture[0], capture[axis], "*", color="tab:green", ms=11, label="capture point")
+        _plan_view(ax, data, scenario, active, axis, reach)
+        ax.set_aspect("equal", adjustable="datalim")  # to scale: the corridor's angle and the sphere as they are
         ax.set_xlabel("x, V-bar (m)")
         ax.set_ylabel(name)
+        if scenario is not None:
+            # the capture box and the keep-out sphere are centimetres to a metre across: a detail near the target
+            near = 1.3 * max(float(np.linalg.norm(capture)), scenario.mission.keep_out_radius_m) + 0.2
+            centre = 0.5 * np.array([capture[0], capture[axis]])
+            for d in recovery_actions(data):  # an action near the target too, up to a quarter of the whole view
+                i = _truth_index(data, d.t_s)
+                off = float(np.abs(np.array([p[i, 0], p[i, axis]]) - centre).max()) + 0.3
+                near = max(near, min(off, 0.25 * reach))
+            inset = ax.inset_axes((0.6, 0.56, 0.38, 0.36))
+            _plan_view(inset, data, scenario, active, axis, reach)
+            inset.set_xlim(centre[0] - near, centre[0] + near)
+            inset.set_ylim(centre[1] - near, centre[1] + near)
+            inset.set_aspect("equal")
+            inset.tick_params(labelsize=7)
+            inset.set_title("near the target", fontsize=7.5)
+            if axis == 2:
+                inset.invert_yaxis()
         if axis == 2:
             ax.invert_yaxis()  # R-bar points down, towards Mars
     grid["xz"].set_title("(a) x-z plane (R-bar down)")
     grid["xy"].set_title("(b) x-y plane")
-    grid["xz"].legend(loc="best")
+    grid["xz"].legend(loc="lower left", fontsize=7)
     ax = grid["range"]
     ax.plot(t, np.linalg.norm(p, axis=1), color="tab:blue", lw=1.2, label="range ‖p‖ to the target")
     if capture is not None:
         ax.plot(t, np.linalg.norm(p - np.asarray(capture), axis=1), color="tab:green", lw=1.0, label="to capture")
     mark_onset(ax, ev.onset_s, ev.end_s, label=True)
+    _mark_actions(ax, data, None, label=True)
     ax.set_xlabel("sim time t (s)")
     ax.set_ylabel("distance (m)")
     ax.set_title("(c) range against time")
@@ -541,13 +697,44 @@ def trajectory_figure(data: BagData, ev: Events, scenario: Scenario | None, path
     return save(fig, path)
 
 
-def thrusters_figure(data: BagData, ev: Events, path: Path) -> Path:
-    """Commanded open rates against delivered thrust fractions per thruster, and the commanded wrench."""
+def valve_closures(data: BagData) -> list[tuple[float, int]]:
+    """(instant, valve number 1..) of each latch valve's closing as flown: the first ``/msr/thrusters/valves``
+    sample at which it no longer lets propellant through (the end of its closing time), in time order."""
+    closures = []
+    for v in range(data.valve_open.shape[1]):
+        shut = np.flatnonzero(~data.valve_open[:, v])
+        if shut.size:
+            closures.append((float(data.valve_t[shut[0]]), v + 1))
+    return sorted(closures)
+
+
+def _fed_thrusters(data: BagData, scenario: Scenario | None) -> list[list[int]]:
+    """The thrusters (1..n_physical) each valve feeds: the scenario's, else one valve per thruster when the
+    counts agree (the default), else every thruster (a bag without its scenario cannot tell)."""
+    n_valves, n_physical = data.valve_open.shape[1], data.delivered.shape[1]
+    if scenario is not None:
+        return scenario.thrusters.valve_feeds()
+    if n_valves == n_physical:
+        return [[v] for v in range(1, n_valves + 1)]
+    return [list(range(1, n_physical + 1))] * n_valves
+
+
+def branch_switch_s(data: BagData) -> float | None:
+    """The first instant the thruster channels drive branch B as flown (``/msr/thrusters/valves``), None if never."""
+    on_b = np.flatnonzero(data.valve_branch == BRANCH_B)
+    return None if on_b.size == 0 else float(data.valve_t[on_b[0]])
+
+
+def thrusters_figure(data: BagData, ev: Events, path: Path, scenario: Scenario | None = None) -> Path:
+    """Commanded open rates against delivered thrust fractions per thruster channel (branch A's thruster and, on
+    a chaser with branch B, B's on the same channel), the valve closures and the branch switch as flown, and
+    the commanded wrench. ``scenario`` gives which thrusters each valve feeds."""
     span = ev.zoom if ev.onset_s is None else (max(ev.onset_s - 20.0, 0.0), ev.end_s + 20.0)
     fig = new_figure(12.0)
     axes = fig.subplots(10, 1, sharex=True, height_ratios=[1.0] * 8 + [1.3, 1.3])
     faulty = None if data.fault is None else data.fault.thruster
     c, d = _in(data.command_t, span), _in(data.delivered_t, span)
+    with_b = data.delivered.shape[1] > 8
     for i in range(8):
         ax = axes[i]
         ax.fill_between(
@@ -557,18 +744,47 @@ def thrusters_figure(data: BagData, ev: Events, path: Path) -> Path:
             color="tab:orange",
             alpha=0.45,
             lw=0,
-            label="delivered",
+            label="delivered" + (", branch A" if with_b else ""),
         )
+        if with_b:
+            ax.fill_between(
+                data.delivered_t[d],
+                data.delivered[d, i + 8],
+                step="pre",
+                color="tab:purple",
+                alpha=0.45,
+                lw=0,
+                label="delivered, branch B",
+            )
         ax.step(data.command_t[c], data.open_rates[c, i], where="post", color="tab:blue", lw=0.9, label="commanded")
         mark_onset(ax, ev.onset_s, ev.end_s)
         ax.set_ylim(-0.08, 1.08)
         ax.set_yticks([0, 1])
-        ax.set_ylabel(f"T{i + 1}", rotation=0, labelpad=12, color=ONSET_COLOR if faulty == i + 1 else "black")
+        ax.set_ylabel(
+            f"T{i + 1}" + (f"\nT{i + 9}" if with_b else ""),
+            rotation=0,
+            labelpad=12,
+            color=ONSET_COLOR if faulty == i + 1 else "black",
+        )
+    feeds = _fed_thrusters(data, scenario)
+    for t_closed, valve in valve_closures(data):
+        for thruster in feeds[valve - 1]:
+            ax = axes[(thruster - 1) % 8]
+            ax.axvline(t_closed, color="tab:brown", lw=1.5, label="valve closed (as flown)")
+            ax.text(t_closed, 0.5, f" valve {valve} closed (T{thruster})", fontsize=7.5, color="tab:brown")
+    switched = branch_switch_s(data)
+    if switched is not None:
+        for ax in axes[:8]:
+            ax.axvline(switched, color="tab:purple", ls="--", lw=1.0, label="channels on branch B")
     axes[0].set_title(
         "(a) open rate u_thr,i commanded over [t_k, t_k + Ts) and mean thrust fraction delivered over it"
         + ("" if faulty is None else f" (faulty thruster T{faulty} in red)")
     )
-    axes[0].legend(loc="upper right", ncol=2)
+    handles: dict[str, Any] = {}  # one legend for the eight panels: a valve's line is on its thrusters' only
+    for ax in axes[:8]:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, handle)
+    axes[0].legend(list(handles.values()), list(handles), loc="upper right", ncol=len(handles), fontsize=7.5)
     w = _in(data.wrench_t, span)
     for ax, values, unit, name in ((axes[8], data.force_n, "N", "force"), (axes[9], data.torque_nm, "N·m", "torque")):
         for k, axis in enumerate("xyz"):
@@ -744,6 +960,89 @@ def dispersions_markdown(data: BagData, scenario: Scenario | None) -> list[str]:
     ]
 
 
+def bag_recovery(data: BagData, scenario: Scenario | None) -> dict[str, Any] | None:
+    """``result.json``'s ``recovery`` from the bag's decisions and truth (:func:`recovery_outcome`); None without
+    a recovery policy, or without the scenario, which holds the policy and the CAM's hold point."""
+    if scenario is None:
+        return None
+    return recovery_outcome(scenario, data.decisions, data.truth_t, data.position_m)
+
+
+def _cell(text: str) -> str:
+    """``text`` as one markdown table cell (a ``|`` in it would end the cell)."""
+    return text.replace("|", "\\|")
+
+
+def compare_recovery_with_result(recovery: dict[str, Any] | None, result_json: Path) -> list[str]:
+    """The ``recovery`` keys on which ``result_json`` disagrees with the bag's :func:`bag_recovery`, readable."""
+    try:
+        recorded = json.loads(result_json.read_text()).get("recovery")
+    except (OSError, ValueError) as err:
+        raise ReportError(f"{result_json}: cannot read it ({err})") from None
+    if recorded is None or recovery is None:
+        if recorded is recovery:
+            return []
+        return ["result.json records no recovery" if recorded is None else "the bag states no recovery"]
+    ours = json.loads(json.dumps(recovery))  # as result.json writes it: tuples become lists
+    return [
+        f"{k}: bag {ours.get(k)!r}, result.json {recorded.get(k)!r}"
+        for k in sorted(set(ours) | set(recorded))
+        if ours.get(k) != recorded.get(k)
+    ]
+
+
+def recovery_markdown(data: BagData, scenario: Scenario | None, differences: list[str] | None = None) -> list[str]:
+    """The *Recovery* section of a closed-loop run: its policy, each action with its time and reason, the final
+    mode, branch and closed valves, the CAM and whether it completed (``result.json``'s ``recovery``); none for
+    an open-loop run. ``differences``: against ``result.json``'s (None: no result.json to compare with)."""
+    recovery = bag_recovery(data, scenario)
+    if recovery is None:
+        if not data.closed_loop:
+            return []
+        return [
+            "## Recovery",
+            "",
+            f"The bag records {len(data.decisions)} decisions of the recovery ({len(recovery_actions(data))} "
+            "actions), but no scenario.yaml with a recovery policy lies beside it: its outcome is not stated.",
+            "",
+        ]
+    cam = recovery["cam_time_s"]
+    rows = [
+        ("policy", recovery["policy"]),
+        ("final mode", recovery["mode"]),
+        ("final branch", recovery["branch"]),
+        ("valves closed", ", ".join(map(str, recovery["valves_closed"])) or "none"),
+        ("CAM triggered at (s)", _num(cam, ".3f")),
+        ("CAM completed (hold point reached)", _yes(recovery["cam_completed"]) if cam is not None else "-"),
+    ]
+    if differences is not None:
+        rows.append(("agrees with result.json", "yes" if not differences else "NO: " + "; ".join(differences)))
+    actions = recovery["actions"]
+    lines = [
+        "## Recovery",
+        "",
+        "From the recovery's decisions (`/msr/fdir/command`) and the truth; each acts from the control period after "
+        "its stamp.",
+        "",
+        "| recovery | value |",
+        "|---|---|",
+        *(f"| {k} | {v} |" for k, v in rows),
+        "",
+    ]
+    if not actions:
+        return [*lines, "No action was taken.", ""]
+    return [
+        *lines,
+        "| t (s) | action | isolated thruster | reason |",
+        "|---|---|---|---|",
+        *(
+            f"| {a['t_s']:.3f} | {a['action']} | {a['isolated_thruster'] or '-'} | {_cell(a['reason'])} |"
+            for a in actions
+        ),
+        "",
+    ]
+
+
 def summary_markdown(
     data: BagData,
     fdi: FdiResult,
@@ -751,9 +1050,10 @@ def summary_markdown(
     scenario: Scenario | None,
     differences: list[str] | None,
     figures: list[Path],
+    recovery_differences: list[str] | None = None,
 ) -> str:
-    """``report.md``: the run's fault truth and FDI figures as one table, the errors it flew with (a dispersed
-    run), then the figures."""
+    """``report.md``: the run's fault truth and FDI figures as one table, the recovery (a closed-loop run), the
+    errors it flew with (a dispersed run), then the figures."""
     f = data.fault
     name = "unknown (no scenario.yaml beside the bag)" if scenario is None else scenario.name
     truth = "none (fault-free run)"
@@ -803,14 +1103,15 @@ def summary_markdown(
         *(f"| {k} | {v} |" for k, v in rows),
         "",
         *estimate_line(data),
+        *recovery_markdown(data, scenario, recovery_differences),
         *dispersions_markdown(data, scenario),
     ]
     captions = {
         "fdi.png": "Residual norm with J_T, decision signal, confirmation window (green), σ_j(k) and isolation scores",
         "scheme.png": "The scheme's sequential statistic against h, which test declared, its estimated kind, magnitude "
         "and onset against the truth, and its per-thruster scores",
-        "trajectory.png": "Approach in target LVLH (truth)",
-        "thrusters.png": "Thruster commands and delivered thrust, commanded wrench",
+        "trajectory.png": "Approach in target LVLH (truth), with the corridor and the recovery's actions",
+        "thrusters.png": "Thruster commands and delivered thrust per branch, valve closures, commanded wrench",
         "nav_error.png": "NAV solution minus truth",
     }
     for p in figures:
@@ -832,7 +1133,10 @@ def render_bag_report(bag: Path, run_dir: Path | None, out: Path) -> list[Path]:
     data = read_bag(bag)
     fdi = fdi_result(data)
     result_json = None if run_dir is None else run_dir / "result.json"
-    differences = compare_with_result(fdi, result_json) if result_json is not None and result_json.is_file() else None
+    has_result = result_json is not None and result_json.is_file()
+    differences = compare_with_result(fdi, result_json) if has_result else None
+    recovery = bag_recovery(data, scenario)
+    recovery_differences = compare_recovery_with_result(recovery, result_json) if has_result and recovery else None
     ev = events(data, None if scenario is None else scenario.fdi.confirmation_samples)
     out.mkdir(parents=True, exist_ok=True)
     with styled():
@@ -841,11 +1145,11 @@ def render_bag_report(bag: Path, run_dir: Path | None, out: Path) -> list[Path]:
             figures.append(scheme_figure(data, ev, out / "scheme.png"))
         figures += [
             trajectory_figure(data, ev, scenario, out / "trajectory.png"),
-            thrusters_figure(data, ev, out / "thrusters.png"),
+            thrusters_figure(data, ev, out / "thrusters.png", scenario),
             nav_error_figure(data, ev, out / "nav_error.png"),
         ]
     if data.damage is not None:
         print(f"msr-report: warning: damaged bag, reported from what it still holds: {data.damage}", file=sys.stderr)
     report = out / "report.md"
-    report.write_text(summary_markdown(data, fdi, ev, scenario, differences, figures))
+    report.write_text(summary_markdown(data, fdi, ev, scenario, differences, figures, recovery_differences))
     return [*figures, report]

@@ -27,13 +27,13 @@ from msr_orchestrator.report import ReportError
 from msr_orchestrator.report.figures import new_figure, save, styled
 from msr_orchestrator.studies.campaign.aggregates import (
     SweepPoint,
-    aggregates_markdown,
     judged_by_scheme,
     optional_float,
     scheme_sweep,
     scheme_sweeps,
     sensitivity_figure,
 )
+from msr_orchestrator.studies.campaign.outcome_aggregates import campaign_markdown, latency_figure
 from msr_orchestrator.studies.campaign.runner import BASE_COLUMNS
 from msr_orchestrator.studies.campaign.spec import CampaignError, enumerate_runs, load_spec
 from msr_orchestrator.studies.table1 import PAPER_DETECTION_S, PAPER_ISOLATION_S
@@ -303,7 +303,8 @@ def render_campaign_report(folder: Path, out: Path) -> list[Path]:
                 times_figure(splits, "isolation", out / "isolation_times.png"),
             ]
         roc = roc_figure(splits, out / "roc.png")
-    figures += [p for p in (roc, sensitivity_figure(rows, out / "sensitivity.png")) if p is not None]
+    extra = (sensitivity_figure(rows, out / "sensitivity.png"), latency_figure(rows, out / "latency.png"))
+    figures += [p for p in (roc, *extra) if p is not None]
     tables = []
     for scheme, split in splits.items():
         if split.faulty:
@@ -318,7 +319,7 @@ def render_campaign_report(folder: Path, out: Path) -> list[Path]:
         *([TABLE1_INTRO, "", *tables] if tables else ["No fault run finished: nothing to compare with Table 1.", ""]),
         "## Aggregates",
         "",
-        aggregates_markdown(rows, planned).rstrip("\n"),
+        campaign_markdown(rows, planned).rstrip("\n"),
         "",
     ]
     if roc is None:

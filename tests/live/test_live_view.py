@@ -22,15 +22,27 @@ from live_producer import (
     status_for,
 )
 from matplotlib import image as mpimg
+from rclpy.serialization import serialize_message
 from rich.console import Console
 
-from msr_common import topics
-from msr_common.samples import DETECTED_BY_SEQUENTIAL, DETECTED_BY_THRESHOLD, FdiSample
+from msr_common import topics, wire
+from msr_common.samples import (
+    ACTION_NONE,
+    ACTION_SWITCH_BRANCH,
+    BRANCH_A,
+    BRANCH_B,
+    DETECTED_BY_SEQUENTIAL,
+    DETECTED_BY_THRESHOLD,
+    MODE_NOMINAL,
+    MODE_RECONFIGURED,
+    FdirDecision,
+    FdiSample,
+)
 from msr_common.scenario import Fault, FaultType
-from msr_interfaces.msg import FaultTruth, FdiStatus
+from msr_interfaces.msg import FaultTruth, FdirCommand, FdiStatus, ValveState
 from msr_orchestrator.graph import domain
 from msr_orchestrator.live import foxglove_relay
-from msr_orchestrator.live.dashboard import fault_view, sample_view, spark_columns_for, status_view
+from msr_orchestrator.live.dashboard import fault_view, recovery_view, sample_view, spark_columns_for, status_view
 from msr_orchestrator.live.view_state import (
     STATISTIC_DECADES,
     THRESHOLD_MARK,
@@ -75,6 +87,26 @@ def _fed_state(steps: int = 40, wall_step_s: float = 0.05) -> ViewState:
         state.on_status(status_view(status_for(k)))
     state.on_fault(fault_view(_fault_msg()))
     return state
+
+
+SWITCH_REASON = "FDI isolated thruster 1: valve 1 closed, thruster channels switched to branch B"
+
+
+def _decision_msg(t_s: float, switched: bool, action: int = ACTION_NONE, reason: str = "") -> FdirCommand:
+    """An ``FdirCommand`` as msr_fdir publishes it: 16 valves (branch B on board), valve 1 closed once switched."""
+    closed = np.zeros(16, dtype=np.bool_)
+    closed[0] = switched
+    decision = FdirDecision(
+        t_s=t_s,
+        mode=MODE_RECONFIGURED if switched else MODE_NOMINAL,
+        action=action,
+        branch=BRANCH_B if switched else BRANCH_A,
+        channel_available=np.ones(8, dtype=np.bool_),
+        valve_closed=closed,
+        isolated_thruster=1 if switched else 0,
+        reason=reason,
+    )
+    return wire.fill_fdir_command(FdirCommand(), decision)
 
 
 def test_rtf_is_sim_advance_over_wall_time_and_decays_when_time_stops() -> None:
@@ -366,6 +398,7 @@ def test_foxglove_layout_plots_only_fields_that_exist(tmp_path: Path, capsys: py
     fields = {
         topics.FDI_STATUS: set(FdiStatus.get_fields_and_field_types()),
         foxglove_relay.SCHEME_TOPIC: set(foxglove_relay.SCHEME_SCHEMA["properties"]),
+        topics.FDIR_COMMAND: set(FdirCommand.get_fields_and_field_types()),
     }
     plotted = set()
     for path in paths:
@@ -377,3 +410,65 @@ def test_foxglove_layout_plots_only_fields_that_exist(tmp_path: Path, capsys: py
             plotted.add(name)
     new_fields = {"statistic", "statistic_threshold", "excess_scores", "deficit_scores", "magnitude"}
     assert new_fields <= plotted and {"residual_norm", "threshold", "detected_by", "fault_kind"} <= plotted
+    assert f"{topics.FDIR_COMMAND}.mode" in paths and f"{topics.FDIR_COMMAND}.branch" in paths
+
+
+def test_a_closed_loop_frame_shows_the_recoverys_mode_branch_valves_and_last_action() -> None:
+    state = _fed_state()
+    open_loop = _flat(_text(render(state, wall_s=502.0)))
+    assert "recovery" not in open_loop and "valves closed" not in open_loop and "branch" not in open_loop
+    state.on_recovery(recovery_view(wire.fdir_decision(_decision_msg(1003.7, switched=False))))
+    text = _flat(_text(render(state, wall_s=502.0)))
+    assert "recovery nominal branch A (T1–T8)" in text and "valves closed none channels 8 of 8" in text
+    assert "recovery: no action yet" in text and "1 recovery decisions received" in text
+    state.on_recovery(
+        recovery_view(wire.fdir_decision(_decision_msg(1003.8, True, ACTION_SWITCH_BRANCH, SWITCH_REASON)))
+    )
+    state.on_recovery(recovery_view(wire.fdir_decision(_decision_msg(1003.9, switched=True))))  # acts no more
+    assert state.recovery.action == "none" and state.last_action.t_s == pytest.approx(1003.8)
+    text = _flat(_text(render(state, wall_s=502.0), width=140))
+    assert "recovery reconfigured branch B (T9–T16)" in text and "valves closed 1 channels 8 of 8" in text
+    assert f"last action switch_branch at 1003.8 s (thruster 1): {SWITCH_REASON}" in text
+    assert "40 /clock, 40 FDI statuses, 3 recovery decisions received" in text
+    state.on_clock(T0_NS - 10 * STEP_NS, 600.0)  # a new run on the domain: open loop until a decision is heard
+    assert state.recovery is None and state.last_action is None and state.decisions == 0
+
+
+def test_recovery_view_names_the_codes_as_result_json_does() -> None:
+    msg = _decision_msg(1201.9, True, ACTION_SWITCH_BRANCH, SWITCH_REASON)
+    msg.channel_available = [True] * 7 + [False]
+    msg.valve_closed = [True, False, True] + [False] * 13
+    view = recovery_view(wire.fdir_decision(msg))
+    assert (view.t_s, view.mode, view.action, view.branch) == (
+        pytest.approx(1201.9),
+        "reconfigured",
+        "switch_branch",
+        "B",
+    )
+    assert view.valves_closed == (1, 3) and view.channels_available == 7 and view.isolated_thruster == 1
+    msg.mode, msg.action, msg.branch = FdirCommand.MODE_CAM, FdirCommand.ACTION_CAM, BRANCH_A
+    cam = recovery_view(wire.fdir_decision(msg))
+    assert (cam.mode, cam.action, cam.branch) == ("cam", "cam", "A")
+
+
+def test_foxglove_relays_the_recoverys_topics_with_their_schemas_at_their_stamps() -> None:
+    relayed = {t.name: t for t in topics.TOPICS}  # the relay subscribes to every topic of the table
+    for name, type_name, lines in (
+        (
+            topics.FDIR_COMMAND,
+            "msr_interfaces/msg/FdirCommand",
+            ["uint8 ACTION_SWITCH_BRANCH=1", "bool[] valve_closed"],
+        ),
+        (topics.VALVE_STATE, "msr_interfaces/msg/ValveState", ["bool[] open", "uint8 branch"]),
+    ):
+        assert relayed[name].type == type_name
+        channel = foxglove_relay.channel_for(relayed[name])
+        assert channel.topic() == name and channel.message_encoding == "cdr"
+        schema = channel.schema()
+        assert (schema.name, schema.encoding) == (type_name, "ros2msg")
+        assert all(line in schema.data.decode().splitlines() for line in lines), schema.data.decode()
+    decision = serialize_message(_decision_msg(1201.9, True, ACTION_SWITCH_BRANCH, SWITCH_REASON))
+    valves = serialize_message(wire.fill_valve_state(ValveState(), [False] + [True] * 15, BRANCH_B, 1_202_000_000_000))
+    # log time: the message's own stamp, not the latest /clock (here 0)
+    assert foxglove_relay.log_time_ns("msr_interfaces/msg/FdirCommand", decision, 0) == 1_201_900_000_000
+    assert foxglove_relay.log_time_ns("msr_interfaces/msg/ValveState", valves, 0) == 1_202_000_000_000

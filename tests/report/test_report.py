@@ -1,7 +1,8 @@
 """msr-report: figures and markdown from a short graph run's bag and from a small campaign, numbers checked.
 
 The bag comes from a real ``msr-run`` (thruster 1 stuck open at 40 s in a 60 s flight: the in-process
-path writes no bag), the campaign from ``msr-campaign`` on a tiny spec; each is made once per module.
+path writes no bag; open loop, and closed loop with the recovery switching to branch B), the campaign
+from ``msr-campaign`` on a tiny spec; each is made once per module.
 """
 
 from __future__ import annotations
@@ -21,10 +22,23 @@ import pytest
 
 from msr_common import topics, wire
 from msr_common.dispersions import drawn_dispersions, with_drawn
-from msr_common.samples import DETECTED_BY_SEQUENTIAL, DETECTED_BY_THRESHOLD, FdiSample, FdiTrace
-from msr_common.scenario import DrawnDispersions, Fault, FaultType, load_scenario
+from msr_common.samples import (
+    ACTION_NONE,
+    ACTION_SWITCH_BRANCH,
+    BRANCH_A,
+    BRANCH_B,
+    DETECTED_BY_SEQUENTIAL,
+    DETECTED_BY_THRESHOLD,
+    MODE_NOMINAL,
+    MODE_RECONFIGURED,
+    FdirDecision,
+    FdiSample,
+    FdiTrace,
+)
+from msr_common.scenario import DrawnDispersions, Fault, FaultType, Scenario, load_scenario
 from msr_fdi_node.evaluation import max_active_statistic
 from msr_orchestrator.bag.reader import messages
+from msr_orchestrator.outcomes import recovery_outcome
 from msr_orchestrator.report import bag_report
 from msr_orchestrator.report.cli import main
 from msr_orchestrator.report.figures import styled
@@ -84,11 +98,12 @@ def _files(stdout: str) -> list[str]:
 # ---------------------------------------------------------------------------------------------- bag
 
 
-def _short_run(tmp_path_factory: pytest.TempPathFactory, scheme: str) -> Path:
-    """60 s of the graph on stuck_open.yaml, thruster 1 open from 40 s for 15 s, with ``fdi.scheme = scheme``."""
+def _short_run(tmp_path_factory: pytest.TempPathFactory, scheme: str, *overrides: str) -> Path:
+    """60 s of the graph on stuck_open.yaml, thruster 1 open from 40 s for 15 s, with ``fdi.scheme = scheme``
+    and the further ``overrides`` (``key=value``)."""
     out = tmp_path_factory.mktemp(f"report-{scheme}") / "run"
-    args = ("--set", "time.duration_s=60", "--set", "fault.onset_s=40", "--set", "fault.duration_s=15")
-    done = _graph_helpers().run_msr("stuck_open.yaml", out, *args, "--set", f"fdi.scheme={scheme}", timeout=180)
+    args = ["time.duration_s=60", "fault.onset_s=40", "fault.duration_s=15", f"fdi.scheme={scheme}", *overrides]
+    done = _graph_helpers().run_msr("stuck_open.yaml", out, *(x for a in args for x in ("--set", a)), timeout=180)
     assert done.returncode == 0, done.stderr
     return out
 
@@ -128,6 +143,7 @@ def test_bag_report_figures_and_numbers_match_the_run(run_dir: Path, tmp_path: P
     assert table["FDI scheme"] == "paper" and table["declared by"] == "threshold test (32)"
     assert table["sequential test, fault estimate"] == "none in this scheme"
     assert "estimated fault kind" not in table and "**Estimate against the truth**" not in text
+    assert "## Recovery" not in text  # open loop: no recovery acted
 
     # and the same numbers straight from the FdiStatus messages, without the report's reader
     t, norm, armed, detected, isolated = [], [], [], [], []
@@ -205,6 +221,43 @@ def test_a_path_that_is_neither_exits_2(tmp_path: Path, capsys) -> None:
         err = capsys.readouterr().err
         assert err.startswith(f"msr-report: {path}:"), err
     assert not (tmp_path / "out").exists()
+
+
+@pytest.fixture(scope="module")
+def closed_loop_run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The same short flight closed loop: the recovery closes thruster 1's valve and switches to branch B."""
+    return _short_run(tmp_path_factory, "paper", *CLOSED_LOOP)
+
+
+@pytest.mark.graph
+def test_bag_report_of_a_closed_loop_run_shows_its_recovery(closed_loop_run_dir: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "report"
+    assert main([str(closed_loop_run_dir), "--out", str(out)]) == 0
+    assert _files(capsys.readouterr().out) == [*BAG_FIGURES, "report.md"]
+    for name in BAG_FIGURES:
+        assert_png(out / name)
+    text = (out / "report.md").read_text()
+    recovery = json.loads((closed_loop_run_dir / "result.json").read_text())["recovery"]
+    assert (recovery["policy"], recovery["branch"], recovery["valves_closed"]) == ("switch_branch", "B", [1])
+    (action,) = recovery["actions"]
+    assert action["action"] == "switch_branch" and action["isolated_thruster"] == 1 and 40.0 < action["t_s"] < 45.0
+    table = {k: v[0] for k, v in markdown_table(text, "recovery").items()}
+    assert table["agrees with result.json"] == "yes"
+    assert (table["policy"], table["final mode"], table["final branch"]) == ("switch_branch", recovery["mode"], "B")
+    assert table["valves closed"] == "1" and table["CAM triggered at (s)"] == "-"
+    assert markdown_table(text, "t (s)") == {f"{action['t_s']:.3f}": ["switch_branch", "1", action["reason"]]}
+    assert {k: v[0] for k, v in markdown_table(text, "quantity").items()}["agrees with result.json"] == "yes"
+
+    # the timing contract as recorded: the channels drive B from the next period, the valve is shut 0.05 s
+    # into it (so the stuck-open T1 delivers half of that period), and branch A is silent from then on
+    data = bag_report.read_bag(closed_loop_run_dir / "bag")
+    assert data.delivered.shape[1] == 16 and data.valve_open.shape[1] == 16
+    assert bag_report.branch_switch_s(data) == pytest.approx(action["t_s"] + 0.1)
+    assert bag_report.valve_closures(data) == [(pytest.approx(action["t_s"] + 0.2), 1)]
+    closing = int(np.argmin(np.abs(data.delivered_t - (action["t_s"] + 0.2))))
+    assert data.delivered[closing, 0] == pytest.approx(0.5, abs=1e-9)
+    after = data.delivered_t > action["t_s"] + 0.3 - 1e-9
+    assert not data.delivered[after, :8].any() and data.delivered[after, 8:].sum() > 0
 
 
 @pytest.fixture(scope="module")
@@ -384,6 +437,124 @@ def test_a_dispersed_run_tables_its_drawn_errors_and_an_undispersed_one_none(tmp
     fallback = "\n".join(bag_report.dispersions_markdown(_bag_data(trace, LOSS), with_drawn(scenario)))
     assert "from scenario.yaml (the bag does not record them)" in fallback
     assert markdown_table(fallback, "parameter") == rows
+
+
+def test_the_corridor_meets_a_plane_through_its_apex_at_the_half_angle_about_the_axis() -> None:
+    half = math.radians(10.0)
+    xz, xy = (0, 2), (0, 1)
+    low, high = bag_report.corridor_section(np.array([-1.0, 0.0, 0.0]), 10.0, xz)  # the reference, -V-bar
+    assert (low, high) == pytest.approx((math.pi - half, math.pi + half))
+    tilted = np.array([-math.cos(math.radians(30.0)), math.sin(math.radians(30.0)), 0.0])  # 30 deg out of x-z
+    assert bag_report.corridor_section(tilted, 10.0, xz) is None  # that plane only touches the apex
+    low, high = bag_report.corridor_section(tilted, 10.0, xy)  # the plane holding the axis: the half-angle itself
+    assert (low, high) == pytest.approx((math.radians(150.0) - half, math.radians(150.0) + half))
+    slight = np.array([-math.cos(math.radians(5.0)), math.sin(math.radians(5.0)), 0.0])  # 5 deg out of x-z
+    low, high = bag_report.corridor_section(slight, 10.0, xz)
+    for phi in (low, high):  # each bound lies on the cone's surface: 10 deg from its axis
+        u = np.array([math.cos(phi), 0.0, math.sin(phi)])
+        assert math.degrees(math.acos(u @ slight)) == pytest.approx(10.0)
+    assert 0.0 < high - low < 2.0 * half  # off the axis's plane the section narrows
+
+
+CLOSED_LOOP = ["thrusters.branch_b={}", "recovery.policy=switch_branch"]
+SWITCH_REASON = "FDI isolated thruster 2: valve 2 closed, thruster channels switched to branch B"
+
+
+def _closed_loop_bag(t_switch: float = 41.9) -> tuple[bag_report.BagData, Scenario]:
+    """The synthetic statuses of :func:`_synthetic` flown closed loop: the recovery switches to branch B at
+    ``t_switch`` (valve 2 closed), channel 2's thrust moves to thruster 10, the valve stops it 0.2 s after."""
+    scenario = load_scenario(
+        ROOT / "scenarios" / "stuck_open.yaml",
+        ["time.duration_s=60", "fault.onset_s=40", "fault.duration_s=15", *CLOSED_LOOP],
+    )
+    base = _bag_data(_synthetic(0, math.nan, math.nan, sequential=False), LOSS)
+    t = base.truth_t
+    position = np.column_stack([-20.0 + 0.02 * t, 0.01 * t, -0.005 * t])
+    decisions = []
+    for tk in t:
+        switched = tk >= t_switch - 1e-9
+        closed = np.zeros(16, dtype=np.bool_)
+        closed[1] = switched
+        decisions.append(
+            FdirDecision(
+                t_s=float(tk),
+                mode=MODE_RECONFIGURED if switched else MODE_NOMINAL,
+                action=ACTION_SWITCH_BRANCH if abs(tk - t_switch) < 1e-9 else ACTION_NONE,
+                branch=BRANCH_B if switched else BRANCH_A,
+                channel_available=np.ones(8, dtype=np.bool_),
+                valve_closed=closed,
+                isolated_thruster=2 if switched else 0,
+                reason=SWITCH_REASON if abs(tk - t_switch) < 1e-9 else "",
+            )
+        )
+    on_b = t >= t_switch + 0.1 - 1e-9
+    valve_open = np.ones((t.size, 16), dtype=np.bool_)
+    valve_open[t >= t_switch + 0.2 - 1e-9, 1] = False
+    delivered = np.zeros((t.size, 16))
+    delivered[~on_b, 1], delivered[on_b, 9] = 0.3, 0.3
+    data = dataclasses.replace(
+        base,
+        position_m=position,
+        command_t=t,
+        open_rates=np.full((t.size, 8), 0.3),
+        delivered_t=t,
+        delivered=delivered,
+        wrench_t=t,
+        force_n=np.zeros((t.size, 3)),
+        torque_nm=np.zeros((t.size, 3)),
+        decisions=decisions,
+        valve_t=t,
+        valve_open=valve_open,
+        valve_branch=on_b.astype(np.int64),
+    )
+    return data, scenario
+
+
+def test_a_closed_loop_bag_states_its_recovery_as_result_json_does(tmp_path: Path) -> None:
+    data, scenario = _closed_loop_bag()
+    assert bag_report.valve_closures(data) == [(pytest.approx(42.1), 2)] and bag_report.branch_switch_s(data) == 42.0
+    expected = recovery_outcome(scenario, data.decisions, data.truth_t, data.position_m)
+    assert bag_report.bag_recovery(data, scenario) == expected
+    result_json = tmp_path / "result.json"
+    result_json.write_text(json.dumps({"recovery": expected}))
+    assert bag_report.compare_recovery_with_result(expected, result_json) == []
+    result_json.write_text(json.dumps({"recovery": {**expected, "branch": "A"}}))
+    assert bag_report.compare_recovery_with_result(expected, result_json) == ["branch: bag 'B', result.json 'A'"]
+    result_json.write_text(json.dumps({"recovery": None}))
+    assert bag_report.compare_recovery_with_result(expected, result_json) == ["result.json records no recovery"]
+
+    lines = bag_report.recovery_markdown(data, scenario, [])
+    text = "\n".join(lines)
+    table = {k: v[0] for k, v in markdown_table(text, "recovery").items()}
+    assert table == {
+        "policy": "switch_branch",
+        "final mode": "reconfigured",
+        "final branch": "B",
+        "valves closed": "2",
+        "CAM triggered at (s)": "-",
+        "CAM completed (hold point reached)": "-",
+        "agrees with result.json": "yes",
+    }
+    actions = markdown_table(text, "t (s)")
+    assert actions == {"41.900": ["switch_branch", "2", SWITCH_REASON]}
+    # the figures draw from the same columns: 16 delivered, the valves, the decisions, the corridor
+    ev = bag_report.events(data, 10)
+    with styled():
+        bag_report.trajectory_figure(data, ev, scenario, tmp_path / "trajectory.png")
+        bag_report.thrusters_figure(data, ev, tmp_path / "thrusters.png", scenario)
+    assert_png(tmp_path / "trajectory.png") and assert_png(tmp_path / "thrusters.png")
+
+
+def test_an_open_loop_bag_has_no_recovery_and_a_closed_loop_one_without_its_scenario_says_why() -> None:
+    data, _ = _closed_loop_bag()
+    open_loop = dataclasses.replace(data, decisions=[])
+    assert bag_report.recovery_markdown(open_loop, None) == []
+    assert bag_report.recovery_markdown(open_loop, load_scenario(ROOT / "scenarios" / "stuck_open.yaml")) == []
+    text = "\n".join(bag_report.recovery_markdown(data, None))
+    assert (
+        text.startswith("## Recovery") and f"records {data.truth_t.size} decisions of the recovery (1 actions)" in text
+    )
+    assert "| recovery |" not in text
 
 
 def test_scheme_outputs_are_named_for_any_code() -> None:

@@ -60,6 +60,8 @@ def flight_cells(flight: Flight) -> dict[str, Any]:
         "cam_triggered": safety["cam_triggered"],
         "cam_completed": bool(recovery and recovery["cam_completed"]),
         "delta_v_mps": safety["delta_v_mps"],
+        "recovery_policy": flight.scenario.recovery.policy,
+        "recovery_added_latency_s": flight.scenario.recovery.added_latency_s,
         "recovery_action": "" if first is None else first["action"],
         "recovery_time_s": None if first is None else first["t_s"],
         "recovery_thruster": None if first is None else first["isolated_thruster"],

@@ -17,7 +17,7 @@ import numpy as np
 from msr_fdi_node.rates import detection_rate, false_alarm_rate
 from msr_orchestrator.studies.campaign.aggregates import (
     Row,
-    by_scheme,
+    aggregates_markdown,
     is_fault_run,
     judged_by_scheme,
     kind_label,
@@ -194,4 +194,8 @@ def latency_figure(rows: list[Row], path: Path) -> Path | None:
         return save(fig, path)
 
 
-__all__ = ["by_scheme", "has_outcomes", "latency_figure", "outcome_lines"]
+def campaign_markdown(rows: list[Row], planned: int) -> str:
+    """aggregates.md: the FDI's figures (:func:`aggregates_markdown`), then the flights' outcomes."""
+    text = aggregates_markdown(rows, planned)
+    outcomes = outcome_lines(rows)
+    return text + ("\n" + "\n".join(outcomes) + "\n" if outcomes else "")

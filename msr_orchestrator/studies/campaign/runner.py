@@ -35,8 +35,9 @@ from msr_common.dispersions import draw, drawn_columns
 from msr_common.lifecycle import STOP_SIGNALS
 from msr_common.scenario import Dispersions, ScenarioError, load_scenario
 from msr_fdi_node.schemes import scheme_from_scenario
-from msr_orchestrator.studies.campaign.aggregates import aggregates_markdown, roc_figure, sensitivity_figure
+from msr_orchestrator.studies.campaign.aggregates import roc_figure, sensitivity_figure
 from msr_orchestrator.studies.campaign.engines import DaskEngine, Engine, LocalEngine, with_scheme
+from msr_orchestrator.studies.campaign.outcome_aggregates import campaign_markdown, latency_figure
 from msr_orchestrator.studies.campaign.spec import CampaignError, RunSpec, enumerate_runs, load_spec
 
 BASE_COLUMNS = [
@@ -92,14 +93,16 @@ OUTCOME_COLUMNS = [
     "cam_triggered",
     "cam_completed",
     "delta_v_mps",
+    "recovery_policy",
+    "recovery_added_latency_s",
     "recovery_action",
     "recovery_time_s",
     "recovery_thruster",
 ]
 """Each row's flight, as ``result.json`` gives it (:func:`~msr_orchestrator.studies.campaign.engines.flight_cells`):
 the capture and the time lost, the corridor, the closest approach and the keep-out sphere, the CAM and whether it
-reached its hold point, the Δv spent, and, closed loop, the recovery's first action, its stamp (s) and the
-thruster it answered (empty open loop)."""
+reached its hold point, the Δv spent, the recovery's policy and added latency (s), and, closed loop, its first
+action, that action's stamp (s) and the thruster it answered (empty open loop)."""
 DISPERSION_COLUMNS = [*BASE_COLUMNS[:2], "variant", *BASE_COLUMNS[2:], *DRAWN_COLUMNS]
 """The columns of results.csv before the outcome columns (a table with these still resumes, without them)."""
 COLUMNS = [*DISPERSION_COLUMNS, *OUTCOME_COLUMNS]
@@ -259,10 +262,11 @@ def run_campaign(spec_path: Path, out: Path, workers: int, engine: str = "local"
     print(file=sys.stderr)
     finished = read_done(results)
     rows = list(finished.values())
-    text = aggregates_markdown(rows, len(runs))
+    text = campaign_markdown(rows, len(runs))
     (out / "aggregates.md").write_text(text)
     roc_figure(rows, out / "roc.png")
     sensitivity_figure(rows, out / "sensitivity.png")
+    latency_figure(rows, out / "latency.png")
     complete = len(runs) - len(_unfinished(runs, finished))
     if interrupted or lost:
         # a signal to the whole process group (Ctrl-C, kill) also stops the workers, which loses their runs
