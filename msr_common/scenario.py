@@ -368,7 +368,7 @@ class Thrusters(_Strict):
             if len(valve_of) != self.n_physical:
                 raise ValueError(
                     f"valves.valve_of_thruster={valve_of} must name one valve for each of the {self.n_physical} "
-                    "thrusters on board"
+                    f"thrusters on board (branch_b={'null' if self.branch_b is None else 'given'})"
                 )
             if sorted(set(valve_of)) != list(range(1, max(valve_of) + 1)):
                 raise ValueError(f"valves.valve_of_thruster={valve_of} must number the valves 1.. with none skipped")

@@ -1,7 +1,7 @@
 # The recovery study (issue 12): every single-thruster fault with the recovery off and on, side by side, and
 # the fault-free hours with it on. Each run is flown once per variant on the same seed (a paired comparison):
-#   off: recovery.policy none, today's open loop (the FDI diagnoses, nothing acts);
-#   on:  recovery.policy switch_branch: on the FDI's confirmed isolation the isolated thruster's valve closes
+#   recovery_off: recovery.policy none, today's open loop (the FDI diagnoses, nothing acts);
+#   recovery_on:  recovery.policy switch_branch: on the FDI's confirmed isolation the isolated thruster's valve closes
 #        and the 8 thruster channels switch to branch B; a CAM when the corridor is left or the capture is late.
 # The chaser carries branch B in both (its layout is branch A's: each B thruster beside its A twin).
 #
@@ -21,8 +21,8 @@ overrides:
   - fdi.scheme=paper+glr
   - fdi.threshold_m=0.0150
 variants:
-  off: [recovery.policy=none]
-  on: [recovery.policy=switch_branch]
+  recovery_off: [recovery.policy=none]
+  recovery_on: [recovery.policy=switch_branch]
 faults:
   thrusters: [1, 2, 3, 4, 5, 6, 7, 8]
   kinds:

@@ -40,11 +40,16 @@ ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "scenarios"
 SCENARIO_FILES = sorted(SCENARIOS.glob("*.yaml"))
 DISPERSED = "stuck_open_dispersed"
-"""The base that holds every field: stuck_open with the realistic dispersions and their draw written in."""
+"""The base that holds every field: stuck_open with the realistic dispersions and their draw written in, branch B
+(its layout written out: branch A's), every valve written out and a recovery that acts."""
 BASES: dict[str, dict[str, Any]] = {p.stem: read_scenario_mapping(p) for p in SCENARIO_FILES}
 BASES[DISPERSED] = scenario_to_mapping(
     with_drawn(load_scenario(SCENARIOS / "stuck_open.yaml", ["dispersions=dispersions/realistic.yaml"]))
 )
+_thrusters = BASES[DISPERSED]["thrusters"]
+_thrusters["branch_b"] = {k: _thrusters[k] for k in ("positions_body_m", "directions_body")}
+_thrusters["valves"]["valve_of_thruster"] = list(range(1, 17))
+BASES[DISPERSED]["recovery"]["policy"] = "switch_branch"
 DELETE = object()
 """Sentinel value: remove the key instead of setting it."""
 
@@ -255,13 +260,16 @@ def with_value(data: dict[str, Any], path: tuple[str | int, ...], value: Any) ->
 
 def mutable_paths(base: dict[str, Any], model: type[BaseModel]) -> list[FieldPath]:
     """Field paths of ``model`` not inside a section that ``base`` sets to null (``fault: null``) or leaves out
-    when that section has required fields (a lone field of it would be refused for the others it lacks)."""
+    when that section has required fields (a lone field of it would be refused for the others it lacks), nor an
+    element of a list ``base`` does not give (there is no element to change: the whole list is mutated)."""
     required = {fp.path: _has_required(fp.annotation) for fp in field_paths(model)}
     return [
         fp
         for fp in field_paths(model)
         if not any(
-            _is_null(base, fp.path[:i]) or (required.get(fp.path[:i]) and _is_absent(base, fp.path[:i]))
+            _is_null(base, fp.path[:i])
+            or (required.get(fp.path[:i]) and _is_absent(base, fp.path[:i]))
+            or (isinstance(fp.path[i], int) and _is_absent(base, fp.path[:i]))
             for i in range(1, len(fp.path))
         )
     ]
@@ -447,7 +455,7 @@ def _exercise(short: Scenario, steps: int, latency_steps: int) -> None:
     from msr_fdi_node.fdi import fdi_from_scenario
     from msr_orchestrator.studies.fast_path import fly, replay_fdi
 
-    flight = fly(short)
+    flight = fly(short, make_scheme=lambda: fdi_from_scenario(short))  # closed loop on the paper's scheme
     for name in ("position_lvlh_m", "velocity_lvlh_mps", "attitude_error_deg"):
         a = getattr(flight, name)
         assert np.all(np.isfinite(a)), f"{name} of the flight is not finite: {a}"

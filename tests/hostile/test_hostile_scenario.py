@@ -176,9 +176,16 @@ def test_the_same_through_set_overrides(m: tuple[str, FieldPath, Any]) -> None:
     name, fp, value = m
     if value is DELETE or not all(isinstance(p, str) for p in fp.path):
         return
-    # the dispersed base is stuck_open with its dispersions section given as one override before the mutation
+    # the dispersed base is stuck_open with its dispersions, branch B, valves and recovery given as overrides first
     path = SCENARIOS / f"{'stuck_open' if name == DISPERSED else name}.yaml"
-    before = [f"dispersions={_yaml_value(BASES[DISPERSED]['dispersions'])}"] if name == DISPERSED else []
+    base = BASES[DISPERSED]
+    sections = {
+        "dispersions": base["dispersions"],
+        "thrusters.branch_b": base["thrusters"]["branch_b"],
+        "thrusters.valves": base["thrusters"]["valves"],
+        "recovery": base["recovery"],
+    }
+    before = [f"{k}={_yaml_value(v)}" for k, v in sections.items()] if name == DISPERSED else []
     text = f"{fp.dotted}={_yaml_value(value)}"
     try:
         s = load_scenario(path, overrides=[*before, text])
