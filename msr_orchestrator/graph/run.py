@@ -101,7 +101,6 @@ def _human(res: dict[str, Any]) -> str:
     )
     lines.append(_capture_text(res["capture"]))
     lines.append(_safety_text(res["safety"]))
-    lines += _recovery_lines(res.get("recovery"))
     if "fdi" in res:
         d = res["fdi"]
         if d["detected"]:
@@ -126,6 +125,7 @@ def _human(res: dict[str, Any]) -> str:
                 f"GLR h {d['statistic_threshold']:.4g}; max fault-free statistic {'n/a' if fs is None else f'{fs:.4g}'}"
             )
         lines.append(f"fdi: {'; '.join(tests)}; false alarm: {'yes' if d['false_alarm'] else 'no'}")
+    lines += _recovery_lines(res.get("recovery"))
     lines.append(f"bag: {res['bag']} ({res['messages']} messages on {res['topics']} topics)")
     run_dir = Path(res["bag"]).parent
     lines.append(f"next: msr-report {run_dir} --out {run_dir / 'report'}   (figures and a summary of this run)")
