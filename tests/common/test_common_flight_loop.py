@@ -24,11 +24,6 @@ from msr_gnc_node.gnc import Gnc
 from msr_gnc_node.nav_model import NavModel
 from msr_orchestrator.studies.fast_path import Flight, fly
 from msr_orchestrator.studies.flight_loop import (
-    FLOWN,
-    GNC_NO_ROOM,
-    NAV,
-    WORLD_NO_ROOM,
-    flight_loop,
     fly_columns,
     through_stamp,
 )
@@ -51,8 +46,8 @@ def _stepped(
     period_ns: int,
     decisions: dict[int, FdirDecision] | None = None,
 ) -> tuple:
-    """The flight's columns from the objects stepped as the nodes step them; the world acts on ``decisions[k]``
-    at step k, before it takes the command, as the dynamics node does in a closed loop."""
+    """The flight's columns from the objects stepped as the nodes step them; the GNC and the world act on
+    ``decisions[k]`` at step k, before the NAV sample and the command of t_k, as their nodes do in a closed loop."""
     t = np.arange(n + 1) * period_ns / wire.NS
     pos, vel, att = np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.empty(n + 1)
     delivered = np.empty((n, world.kernel_state[1].size))
@@ -61,6 +56,8 @@ def _stepped(
     for k in range(n + 1):
         truth = replace(world.truth(), t_s=wire.to_s(k * period_ns))
         nav = wire.nav_as_received(nav_model.sample(truth))
+        if decisions and k in decisions:
+            gnc.apply_fdir(decisions[k])
         sent = wire.command_as_received(gnc.step(nav))
         navs.append(nav)
         commands.append(sent)
@@ -188,49 +185,7 @@ def test_compiled_stamps_are_the_wires() -> None:
     _assert_same_bits(compiled, np.array([wire.through_stamp(t) for t in times]), "stamps")
 
 
-def _compiled_in_segments(
-    world: World, nav_model: NavModel, gnc: Gnc, n: int, period_ns: int, decisions: dict[int, FdirDecision]
-) -> tuple:
-    """:func:`fly_columns`' loop stopped before each step k of ``decisions`` for the world to act on the decision."""
-    t = np.arange(n + 1) * period_ns / wire.NS
-    pos, vel, angle = np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.empty(n + 1)
-    nav = NavColumns(*(np.empty((n + 1, *shape)) for shape in ((), (), (3,), (4,), (4,))), np.empty(n + 1, bool))
-    lidar, chaser, target = nav_model.draw_noise(n + 1)
-    xi = gnc.modulator.delay.draws(n + 1)
-    cmd = CommandColumns(np.empty(n + 1), np.empty((n + 1, 8)), np.empty((n + 1, 8)), np.empty(n + 1),
-                         gnc.modulator.draw_rise_noise(n + 1))  # fmt: skip
-    buffer = np.empty(2 * 8 + 6)
-    state, delivered, _, _, n_pulses = world.kernel_state
-    delivered_fractions = np.empty((n, delivered.size))
-    pulse_count = np.array([n_pulses], dtype=np.int64)
-    clock = gnc.load_clock()
-    k, phase = 0, NAV
-    for k_end in [*sorted(decisions), n + 1]:
-        while True:
-            _, _, pulses, pulse_end, _ = world.kernel_state
-            outcome, k, phase, _, _ = flight_loop(
-                k, phase, t, pos, vel, angle,
-                nav.t_s, nav.measurement_t_s, nav.lidar_position_m, nav.q_chaser, nav.q_target, nav.valid,
-                cmd.t_s, cmd.open_rates, cmd.on_times_s, cmd.delay_s, cmd.rise_times_s,
-                lidar, chaser, target, nav_model.lidar_error, nav_model.latency_s, nav_model.fifo, nav_model.ring,
-                nav_model.last_t, xi, buffer, gnc.estimate_buffer, clock, gnc.histories, gnc.kernel_settings,
-                state, delivered, delivered_fractions, pulses, pulse_end, pulse_count, world.advance_settings,
-                world.rise_error_s, world.routing[0], k_end,
-            )  # fmt: skip
-            if outcome == FLOWN:
-                break
-            assert outcome in (GNC_NO_ROOM, WORLD_NO_ROOM), outcome
-            if outcome == GNC_NO_ROOM:
-                gnc.make_room()
-            else:
-                world.grow_pulses(int(pulse_count[0]))
-        assert k == k_end
-        if k_end in decisions:
-            world.apply_fdir(decisions[k_end], k=k_end)
-    return t, pos, vel, np.degrees(angle), nav, cmd, delivered_fractions
-
-
-def test_the_compiled_loop_flies_a_valve_closed_and_a_branch_switched_as_the_world_stepped() -> None:
+def test_the_compiled_loop_flies_a_valve_closed_and_a_branch_switched_as_the_objects_stepped() -> None:
     a = load_scenario(SCENARIOS / "stuck_open.yaml").thrusters.directions_body
     branch_b = {"directions_body": [a[(i + 1) % 8] for i in range(8)]}  # a wrench of its own
     scenario = load_scenario(SCENARIOS / "stuck_open.yaml", overrides=[*SHORT, f"thrusters.branch_b={branch_b}"])
@@ -242,7 +197,7 @@ def test_the_compiled_loop_flies_a_valve_closed_and_a_branch_switched_as_the_wor
     again = replace(switch, t_s=29.9, valve_closed=closed)
     decisions = {250: switch, 300: again}
     period_ns = wire.to_ns(scenario.time.control_period_s)
-    compiled = Flight(scenario, *_compiled_in_segments(*_objects(scenario), scenario.n_steps, period_ns, decisions))
+    compiled = Flight(scenario, *fly_columns(*_objects(scenario), scenario.n_steps, period_ns, decisions))
     stepped = Flight(scenario, *_stepped(*_objects(scenario), scenario.n_steps, period_ns, decisions))
     _assert_same_flight(compiled, stepped)
     delivered = compiled.delivered_fractions
