@@ -74,9 +74,6 @@ thrusters:
     nominal_s: 0.1             # tau0 = Ts (paper, section 3.2.1)
     variation_bound_s: 0.03    # delta-bar, reference-parameters note (0.02-0.04 s)
     correlation_time_s: 2.0    # chosen
-  # The redundant branch B, thrusters 9..16, each beside its branch A twin (chosen: no layout of the MSR
-  # chaser's branches is public). Only a recovery drives it (recovery.policy; none here: branch A flies).
-  branch_b: {}
   valves:
     closing_time_s: 0.05       # latching isolation valves switch in 10-50 ms (chosen: the slow end); one per thruster
 nav:

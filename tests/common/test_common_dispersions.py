@@ -19,7 +19,9 @@ from msr_gnc_node.nav_model import NavModel
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "scenarios" / "stuck_open.yaml"
-DISPERSED = ["dispersions=dispersions/realistic.yaml"]
+A_ONLY = ["thrusters.branch_b=null"]
+"""The reference chaser without its branch B (stuck_open.yaml carries one): the draws are branch A's."""
+DISPERSED = [*A_ONLY, "dispersions=dispersions/realistic.yaml"]
 
 
 def dispersed(seed: int = 7, extra: list[str] | None = None):
@@ -66,7 +68,7 @@ def test_adding_a_parameter_changes_no_other_draw() -> None:
 
 
 def test_the_world_flies_the_drawn_errors() -> None:
-    nominal, flown = load_scenario(SCENARIO, seed=7), dispersed(7)
+    nominal, flown = load_scenario(SCENARIO, A_ONLY, seed=7), dispersed(7)
     d = drawn_dispersions(flown)
     w0, w1 = World.from_scenario(nominal), World.from_scenario(flown)
     geometry = ThrusterGeometry.of(nominal.thrusters)
@@ -90,12 +92,12 @@ def test_the_nav_sensor_flies_the_drawn_bias_scale_and_latency() -> None:
     nav = NavModel.from_scenario(flown)
     np.testing.assert_array_equal(nav.lidar_error, [*d.lidar_bias_m, d.lidar_scale_fraction])
     assert nav.latency_steps == round((0.1 + d.nav_latency_s) / 0.1)
-    nominal = NavModel.from_scenario(load_scenario(SCENARIO, seed=7))
+    nominal = NavModel.from_scenario(load_scenario(SCENARIO, A_ONLY, seed=7))
     np.testing.assert_array_equal(nominal.lidar_error, np.zeros(4))
 
 
 def test_gnc_and_fdi_are_built_from_the_nominal_values() -> None:
-    nominal, flown = load_scenario(SCENARIO, seed=7), dispersed(7)
+    nominal, flown = load_scenario(SCENARIO, A_ONLY, seed=7), dispersed(7)
     assert scheme_inputs(flown) == scheme_inputs(nominal)  # every FDI scheme's design and run-time inputs
     assert same(Gnc.from_scenario(flown).kernel_settings, Gnc.from_scenario(nominal).kernel_settings)
 
@@ -108,7 +110,7 @@ def same(x: object, y: object) -> bool:
 
 
 def test_without_dispersions_nothing_changes() -> None:
-    s = load_scenario(SCENARIO, seed=7)
+    s = load_scenario(SCENARIO, A_ONLY, seed=7)
     assert drawn_dispersions(s) is None and with_drawn(s) is s and drawn_columns(None) == {}
     w = World.from_scenario(s)
     np.testing.assert_array_equal(w.rise_error_s, np.zeros(8))

@@ -106,7 +106,7 @@ def test_world_applies_the_scenario_fault_and_reports_it(kind):
     ]
     if value is not None:
         overrides.append(f"fault.value={value}")
-    s = load_scenario(SCENARIOS / "stuck_open.yaml", overrides=overrides)
+    s = load_scenario(SCENARIOS / "stuck_open.yaml", overrides=["thrusters.branch_b=null", *overrides])  # A alone
     w = World.from_scenario(s)
     fault = ThrusterFault.of(s.fault)
     cmds = []

@@ -89,7 +89,8 @@ def test_pulses_in_flight_over_many_periods_are_booked_exactly(fault):
     """Delays up to 1.5 s keep up to 10 commands' pulses in flight (more than the World's first room for 8): each
     period's delivered fractions are those of all commands so far (PulseTrain, with eq. (30) when there is a fault)."""
     name = "stuck_open.yaml" if fault else "fault_free.yaml"
-    s = load_scenario(SCENARIOS / name, overrides=["fault.onset_s=0.73", "fault.duration_s=1.1"] if fault else [])
+    faulty = ["fault.onset_s=0.73", "fault.duration_s=1.1", "thrusters.branch_b=null"]  # branch A alone
+    s = load_scenario(SCENARIOS / name, overrides=faulty if fault else [])
     w = World.from_scenario(s)
     thruster_fault = ThrusterFault.of(s.fault) if fault else None
     rng = np.random.default_rng(8)

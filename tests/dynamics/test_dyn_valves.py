@@ -31,7 +31,10 @@ ON = np.array([0.04, 0.01, 0.03, 0.0, 0.05, 0.03, 0.02, 0.05])
 
 
 def scenario(name: str = "fault_free", overrides: tuple[str, ...] = ()) -> Scenario:
-    return load_scenario(SCENARIOS / f"{name}.yaml", overrides=["time.duration_s=5", *overrides])
+    # branch A alone unless the test gives branch B (stuck_open.yaml carries one)
+    return load_scenario(
+        SCENARIOS / f"{name}.yaml", overrides=["time.duration_s=5", "thrusters.branch_b=null", *overrides]
+    )
 
 
 def branch_b_override() -> str:

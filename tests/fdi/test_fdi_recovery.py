@@ -76,7 +76,11 @@ def test_close_valve_leaves_every_thruster_behind_the_closed_valve_out() -> None
     rec = Recovery.from_scenario(
         load_scenario(
             SCENARIOS / "stuck_open.yaml",
-            ["recovery.policy=close_valve", "thrusters.valves.valve_of_thruster=[1, 1, 2, 3, 4, 4, 4, 5]"],
+            [
+                "thrusters.branch_b=null",
+                "recovery.policy=close_valve",
+                "thrusters.valves.valve_of_thruster=[1, 1, 2, 3, 4, 4, 4, 5]",
+            ],
         )
     )
     out = run(rec, [(6, True)])
@@ -132,7 +136,7 @@ def test_a_policy_that_does_not_act_has_no_settings() -> None:
     with pytest.raises(ValueError, match="policy='none' is not a recovery that acts"):
         RecoverySettings.of(load_scenario(SCENARIOS / "stuck_open.yaml"))
     with pytest.raises(ScenarioError, match=r"recovery\.policy=switch_branch needs a branch to switch to"):
-        load_scenario(SCENARIOS / "stuck_open.yaml", ["recovery.policy=switch_branch"])
+        load_scenario(SCENARIOS / "stuck_open.yaml", ["thrusters.branch_b=null", "recovery.policy=switch_branch"])
 
 
 def test_an_isolation_confirmed_during_a_cam_still_reconfigures() -> None:

@@ -64,7 +64,7 @@ def test_every_topic_is_recorded_at_its_rate(reference_run) -> None:
             if c.topic == topics.FAULT_TRUTH
         )
         stamps = [t for c, t, _ in reader.messages() if c.topic == topics.NAV_SOLUTION]
-    expected = {t.name: n for t in topics.TOPICS}
+    expected = {t.name: n for t in topics.active_topics(topics.ALL_NODES)}  # no recovery: no /msr/fdir/command
     expected[topics.DELIVERED] = n - 1  # delivered over a period: none before the first one
     assert counts == expected
     assert active == 600  # 60 s of 0.1 s samples, onset <= t < end
@@ -78,7 +78,7 @@ def test_same_seed_gives_identical_payload_bytes(tmp_path: Path) -> None:
     c = run_msr("stuck_open.yaml", tmp_path / "c", *args, "--seed", "2")
     assert a.returncode == b.returncode == c.returncode == 0, a.stderr + b.stderr + c.stderr
     ra, rb, rc = (_raw_by_topic(Path(r.json["bag"])) for r in (a, b, c))
-    assert set(ra) == {t.name for t in topics.TOPICS}
+    assert set(ra) == {t.name for t in topics.active_topics(topics.ALL_NODES)}
     for topic in ra:
         assert ra[topic] == rb[topic], topic
     assert ra[topics.NAV_SOLUTION] != rc[topics.NAV_SOLUTION]  # another seed, other noise

@@ -173,7 +173,7 @@ def latency_figure(rows: list[Row], path: Path) -> Path | None:
     from msr_orchestrator.report.figures import new_figure, save, styled
 
     with styled():
-        fig = new_figure(6.4, 4.4)
+        fig = new_figure(4.6, 8.0)
         ax = fig.subplots()
         for n, (kind, points) in enumerate(curves.items()):
             lat = np.array([p[0] for p in points])
@@ -188,8 +188,8 @@ def latency_figure(rows: list[Row], path: Path) -> Path | None:
         ax.set_xlabel("added latency of the recovery beyond the FDI's confirmed isolation (s)")
         ax.set_ylabel("captured (band: to the 95 % lower bound)")
         ax.set_ylim(-0.03, 1.05)
-        n_runs = sum(p[2] for p in next(iter(curves.values())))
-        ax.set_title(f"How late may the isolation come? ({n_runs} runs per fault kind)")
+        n_runs = max(p[2] for pts in curves.values() for p in pts)
+        ax.set_title(f"How late may the isolation come? (up to {n_runs} runs per kind and latency)")
         ax.legend(loc="lower left")
         return save(fig, path)
 
