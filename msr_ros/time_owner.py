@@ -33,6 +33,10 @@ FDI_LAG_STEPS = 10
 """How far the FDI may trail, in NAV samples: bounded so that it cannot fall behind."""
 STRANGER_CHECK_S = 1.0
 """Wall seconds between two looks at the domain's nodes and publishers once time runs."""
+DISCOVERY_S = 2.0
+"""Wall seconds the node owning time is up before time may start: the DDS discovery of a participant already on
+the domain (a stranger) can take about a second more than the run's own nodes' handshake, and the look at the
+domain before time starts must see it (a short run has no later look)."""
 
 
 class TimeOwnerNode(MsrNode):
@@ -53,6 +57,7 @@ class TimeOwnerNode(MsrNode):
         self.create_subscription(String, topics.READY, self._on_ready, qos.READY)
         self.wall0 = 0.0
         self._next_check = 0.0
+        self._up_since = time.monotonic()
 
     def _on_fdi(self, _msg: bytes) -> None:
         self.fdi_count += 1
@@ -64,8 +69,10 @@ class TimeOwnerNode(MsrNode):
         self.ready_nodes.add(msg.data)
 
     def graph_ready(self) -> bool:
-        """Every other node announced itself and this node's publishers are matched."""
-        return {n for n in self.graph_nodes if n != self.get_name()} <= self.ready_nodes and self.matched()
+        """Every other node announced itself, this node's publishers are matched and it has been up for
+        :data:`DISCOVERY_S`."""
+        others = {n for n in self.graph_nodes if n != self.get_name()}
+        return others <= self.ready_nodes and self.matched() and time.monotonic() - self._up_since >= DISCOVERY_S
 
     def strangers(self) -> list[str]:
         """What speaks on this domain without being of this run, as the ROS graph shows it."""
